@@ -1,0 +1,1 @@
+"""Shared pieces: the vehicle-parameter set, the linear lateral model, path geometry."""

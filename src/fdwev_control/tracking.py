@@ -1,0 +1,74 @@
+"""The contract between the tracker node and a path-tracking controller (CC, MPC, or yours).
+
+A controller is a plain object with a ``name``, ``reset`` and ``step``; the tracker node builds
+:class:`TrackingInput` from the odometry sample and the PreviewState of the same stamp, calls
+``step`` once per sample, and publishes the :class:`TrackingOutput`. To add a controller,
+implement :class:`PathTracker` and register a factory in the tracker node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from fdwev_common.path_geometry import ReferencePath
+
+
+@dataclass(frozen=True)
+class PreviewInfo:
+    """The fuzzy preview's output for one sample (the content of fdwev_msgs/PreviewState)."""
+
+    preview_time_s: float
+    preview_distance_m: float
+    arc_length_m: float
+    #: Vehicle offset from the path, REP-103 sign (positive: vehicle left of the path).
+    lateral_deviation_m: float
+    #: Vehicle yaw minus path yaw.
+    heading_error_rad: float
+    curvature_at_vehicle_1pm: float
+    curvature_at_preview_1pm: float
+    #: Lateral position of the path point L_eff ahead, in the vehicle frame (y_L2).
+    preview_lateral_offset_m: float
+    reference_speed_mps: float
+    reference_acceleration_mps2: float
+
+
+@dataclass(frozen=True)
+class TrackingInput:
+    """Everything a controller may use on one tick, all from the same odometry stamp."""
+
+    stamp_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    #: Body-frame velocities and yaw rate (odometry twist in base_link).
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+    preview: PreviewInfo
+    path: ReferencePath
+
+
+@dataclass(frozen=True)
+class TrackingOutput:
+    """One controller tick's result; the node adds the steering ratio and the rate limit."""
+
+    front_wheel_angle_rad: float
+    curvature_1pm: float
+    solver_status: str = "ok"
+    iterations: int = 0
+    fallback_used: bool = False
+    active_constraints: tuple[str, ...] = field(default_factory=tuple)
+    cost: float = 0.0
+
+
+class PathTracker(Protocol):
+    """A path-tracking controller."""
+
+    name: str
+
+    def reset(self, front_wheel_angle_rad: float) -> None:
+        """Forget the history and continue from this front wheel angle (bumpless switch)."""
+
+    def step(self, inp: TrackingInput) -> TrackingOutput:
+        """Compute the front wheel angle for one sample. Must not return NaN."""

@@ -1,0 +1,3 @@
+# The scenario's obstacles; header.frame_id is the map frame.
+std_msgs/Header header
+Obstacle[] obstacles

@@ -1,0 +1,16 @@
+# Output of a path-tracking controller: the chassis allocation turns it into four wheel angles
+# and four wheel torques.
+
+# Stamp of the odometry sample the command was computed from.
+std_msgs/Header header
+# Equivalent single-track front wheel angle, positive to the left [rad].
+float64 front_wheel_angle_rad
+# Steering wheel angle = steering_ratio * front wheel angle [rad].
+float64 steering_wheel_angle_rad
+# Curvature the controller asks for, positive to the left [1/m].
+float64 curvature_1pm
+# Reference speed and acceleration at the vehicle's position on the path [m/s], [m/s^2].
+float64 target_speed_mps
+float64 target_acceleration_mps2
+# Which controller produced the command ("cc" or "mpc").
+string controller

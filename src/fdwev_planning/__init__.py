@@ -1,0 +1,1 @@
+"""fdwev_planning."""

@@ -1,0 +1,1 @@
+"""Launcher, recorder, replay, report and introspection tools."""
