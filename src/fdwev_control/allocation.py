@@ -1,0 +1,646 @@
+"""Chassis allocation: four wheel angles and four wheel torques from one steering command.
+
+The paper (section 5) feeds the tracker's target front wheel angle and speed into a hierarchical
+chassis control of the full drive-by-wire vehicle, which "produces the ideal torque of four wheels
+and four angles"; it gives no equations. This module is that layer:
+
+**Steering** (:class:`SteeringAllocator`). Every mode is one *steering geometry*, two numbers:
+
+* ``front_axle_tan``: tan of the bicycle-equivalent wheel angle at the front axle centre, and
+* ``inverse_icr_offset_1pm``: 1 / y_c, the inverse of the lateral offset (in ``base_link``) of the
+  instantaneous centre of rotation (ICR).
+
+Together they fix the ICR at (x_c, y_c) = (l_f - front_axle_tan / k, 1 / k), k = inverse offset,
+and every wheel i at (x_i, y_i) turns so that its axis passes through the ICR::
+
+    tan(delta_i) = ((x_i - l_f) * k + front_axle_tan) / (1 - y_i * k)
+
+(Ackermann: the inner wheel of an axle steers more than the outer one). With k = 0 the ICR is at
+infinity and all wheels are parallel (crab). The modes choose the geometry from the commanded
+front wheel angle delta_cmd (the tracker's bicycle-equivalent angle):
+
+* ``front``: rear wheels at 0, ICR on the rear axle line: tan(delta_f) = tan(delta_cmd),
+  k = tan(delta_cmd) / L. The paper's controllers assume this mode; it is the default.
+* ``four_wheel``: the rear bicycle angle is delta_r = q(V_x) * delta_f (as tangents) with the
+  speed-scheduled ratio q of :func:`zero_side_slip_rear_ratio`: rear counter-phase at low speed,
+  in phase above about 61 km/h with this vehicle, clipped to ``[four_wheel_ratio_min,
+  four_wheel_ratio_max]``. The front angle command keeps its meaning: tan(delta_f) - tan(delta_r)
+  = tan(delta_cmd), so the ICR's lateral offset (k = tan(delta_cmd) / L) and, in the linear 2-DOF
+  model, the steady-state yaw rate and path curvature are the same as in ``front`` mode (the
+  model's steady state depends on delta_f - delta_r only: delta_f - delta_r = (L + K_us V^2) kappa).
+  The tracker's curvature-to-angle gain G_{curvature,delta_f} therefore stays valid; what changes
+  is the body side-slip, which the ratio drives to zero at steady state. (The tracker's
+  slip-compensation beta is the front-steer value, an overestimate in this mode.)
+* ``crab``: all four wheels at delta_cmd, k = 0: the body translates at that angle without yaw.
+  A low-speed manoeuvring mode; the tracker's curvature model does not apply to it.
+
+Limits keep the geometry: a wheel beyond the actuator's angle limit scales (front_axle_tan, k)
+down together (same ICR line, larger radius); the per-wheel rate limit moves the geometry from the
+last command towards the target only as far as the fastest wheel allows. So in every mode, during
+transients and mode switches too, the four wheel axes meet in one point (or are parallel).
+
+**Longitudinal** (:class:`SpeedController`, :func:`distribute_longitudinal_force`). A PI speed
+loop in acceleration units with feed-forward of the reference acceleration (through the effective
+mass m + 4 J_w / r^2) and of the resistances (aero drag 1/2 rho C_d A V_x |V_x|, rolling resistance
+C_rr m g) gives the total longitudinal force. It is split over the wheels in proportion to their
+normal loads, each wheel limited by its motor torque, its motor power at the measured wheel speed
+and the friction circle left after its measured lateral force (sqrt((mu F_z)^2 - F_y^2)); a wheel
+at its limit passes the rest to the others. The integrator integrates only while the output is not
+limited in the direction of the error (conditional integration, anti-windup).
+
+**Direct yaw moment** (optional, ``yaw_moment_enabled``, off by default): M_z = I_z * gain *
+(kappa_cmd V_x - yaw rate), applied as a left/right differential force within each wheel's
+remaining capacity, after the longitudinal force (which has priority). The tracker's command is a
+curvature, so kappa_cmd V_x is the yaw rate it asks for (0 in ``crab`` mode).
+
+All time steps come from the command stamps. No rclpy here; :mod:`fdwev_control.chassis_node`
+is the ROS adapter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdwev_common.lateral_model import LinearBicycle
+from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams
+
+STEERING_MODES = ("front", "four_wheel", "crab")
+WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+#: Sign of each wheel's share of a positive (counter-clockwise) differential yaw force.
+_YAW_SIDE_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
+#: Smallest allowed 1 - y_i k: keeps the ICR well outside every wheel.
+_MIN_ICR_DENOMINATOR = 0.05
+_RATE_BISECTION_STEPS = 40
+
+
+@dataclass(frozen=True)
+class ChassisConfig:
+    """Tunables of the chassis allocation (node parameters, see :data:`PARAM_DOCS`).
+
+    The paper gives no numbers for this layer except the adhesion mu = 0.85; the defaults are
+    chosen for the project's plant (``config/vehicle.yaml``) and explained per field.
+    Wheel-angle and rate limits, motor torque and power limits come from the vehicle file.
+    """
+
+    #: One of :data:`STEERING_MODES`.
+    steering_mode: str = "front"
+    #: Most counter-phase rear/front ratio of ``four_wheel`` mode (zero-slip asks -l_r/l_f = -1.53
+    #: at standstill; -1 keeps the rear angle no larger than the front one).
+    four_wheel_ratio_min: float = -1.0
+    #: Most in-phase ratio (zero-slip tends to l_f C_f / (l_r C_r) = 0.74 at high speed).
+    four_wheel_ratio_max: float = 0.5
+    #: Speed-loop proportional gain: feedback acceleration per speed error [1/s].
+    speed_kp_1ps: float = 2.0
+    #: Speed-loop integral gain [1/s^2]; small, since the feed-forward carries the known forces and
+    #: the integrator only removes model error. Poles of the linear loop: -0.11 and -1.89 1/s.
+    speed_ki_1ps2: float = 0.2
+    #: Bound on the integrator's contribution [m/s^2].
+    speed_integral_limit_mps2: float = 1.5
+    #: Bound on the feedback acceleration (P + I) [m/s^2]; the reference acceleration is added on
+    #: top. Keeps a speed step a comfortable ramp instead of a wheel-slip event.
+    max_feedback_acceleration_mps2: float = 3.0
+    #: Speed below which the rolling-resistance feed-forward fades linearly to zero [m/s].
+    rolling_resistance_fade_speed_mps: float = 0.5
+    #: Tyre-road adhesion for the friction circle (paper: mu = 0.85).
+    friction_coefficient: float = 0.85
+    #: Direct yaw moment from the yaw-rate error (differential torque).
+    yaw_moment_enabled: bool = False
+    #: M_z = I_z * gain * yaw-rate error [1/s].
+    yaw_moment_gain_1ps: float = 4.0
+    #: Bound on |M_z| [N m].
+    yaw_moment_limit_nm: float = 2000.0
+    #: A steering command older than this (sim time, against the newest odometry) is stale [s].
+    steering_timeout_s: float = 0.1
+    #: Rate at which the wheel torques ramp to zero on a bad or stale command [N m/s].
+    fallback_torque_ramp_nmps: float = 2000.0
+
+    def validated(self) -> ChassisConfig:
+        """Self, or ValueError naming the first invalid field."""
+        if self.steering_mode not in STEERING_MODES:
+            raise ValueError(
+                f"steering_mode must be one of {list(STEERING_MODES)}, got {self.steering_mode!r}"
+            )
+        for name, (_text, low, high) in PARAM_DOCS.items():
+            value = getattr(self, name)
+            if isinstance(value, (bool, str)):
+                continue
+            if not math.isfinite(value) or not low <= value <= high:
+                raise ValueError(f"{name} must be within [{low}, {high}], got {value}")
+        if self.four_wheel_ratio_min > self.four_wheel_ratio_max:
+            raise ValueError("four_wheel_ratio_min must not exceed four_wheel_ratio_max")
+        return self
+
+
+#: ``{field: (description, min, max)}`` for the node's parameter descriptors (bool/str: no range).
+PARAM_DOCS: dict[str, tuple[str, float, float]] = {
+    "four_wheel_ratio_min": ("four_wheel mode: most counter-phase rear/front angle ratio [-]", -2.0, 0.0),
+    "four_wheel_ratio_max": ("four_wheel mode: most in-phase rear/front angle ratio [-]", 0.0, 0.9),
+    "speed_kp_1ps": ("speed loop proportional gain, acceleration per speed error [1/s]", 0.0, 20.0),
+    "speed_ki_1ps2": ("speed loop integral gain [1/s^2]", 0.0, 20.0),
+    "speed_integral_limit_mps2": ("bound on the speed integrator's acceleration [m/s^2]", 0.0, 10.0),
+    "max_feedback_acceleration_mps2": ("bound on the speed feedback acceleration [m/s^2]", 0.1, 15.0),
+    "rolling_resistance_fade_speed_mps": (
+        "speed below which the rolling-resistance feed-forward fades to zero [m/s]", 0.01, 5.0,
+    ),
+    "friction_coefficient": ("tyre-road adhesion mu of the friction circle [-]", 0.05, 1.5),
+    "yaw_moment_gain_1ps": ("direct yaw moment: I_z times this per yaw-rate error [1/s]", 0.0, 50.0),
+    "yaw_moment_limit_nm": ("bound on the direct yaw moment [N m]", 0.0, 20000.0),
+    "steering_timeout_s": ("a steering command older than this (sim time) is stale [s]", 0.001, 10.0),
+    "fallback_torque_ramp_nmps": ("torque ramp to zero on a bad or stale command [N m/s]", 1.0, 1.0e6),
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# Steering
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SteeringGeometry:
+    """One instantaneous centre of rotation (or parallel wheels), see the module docstring."""
+
+    front_axle_tan: float = 0.0
+    inverse_icr_offset_1pm: float = 0.0
+
+    def scaled(self, factor: float) -> SteeringGeometry:
+        """Same ICR line through the front axle centre, radius divided by ``factor``."""
+        return SteeringGeometry(self.front_axle_tan * factor, self.inverse_icr_offset_1pm * factor)
+
+    def toward(self, target: SteeringGeometry, fraction: float) -> SteeringGeometry:
+        return SteeringGeometry(
+            self.front_axle_tan + fraction * (target.front_axle_tan - self.front_axle_tan),
+            self.inverse_icr_offset_1pm
+            + fraction * (target.inverse_icr_offset_1pm - self.inverse_icr_offset_1pm),
+        )
+
+
+def zero_side_slip_rear_ratio(bicycle: LinearBicycle, speed_mps: float) -> float:
+    """Rear/front steering ratio q(V) that makes the steady-state body side-slip zero.
+
+    From the linear 2-DOF model with rear steering (steady state of section 2's equations with
+    alpha_r = delta_r - beta + l_r r / V): beta = 0 when
+
+        q = -(l_r - m l_f V^2 / (L C_r)) / (l_f + m l_r V^2 / (L C_f)).
+
+    q = -l_r / l_f at standstill (ICR level with the mass centre), 0 at V = sqrt(l_r L C_r /
+    (m l_f)) (about 17 m/s here) and l_f C_f / (l_r C_r) as V grows.
+    """
+    m, lf, lr = bicycle.mass_kg, bicycle.lf_m, bicycle.lr_m
+    wheelbase = lf + lr
+    v2 = speed_mps * speed_mps
+    numerator = lr - m * lf * v2 / (wheelbase * bicycle.cr_npr)
+    denominator = lf + m * lr * v2 / (wheelbase * bicycle.cf_npr)
+    return -numerator / denominator
+
+
+class SteeringAllocator:
+    """Front wheel angle command -> four wheel angles through one ICR (module docstring)."""
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        positions = np.array(vehicle.wheel_positions_m(), dtype=float)
+        self._x = positions[:, 0]
+        self._y = positions[:, 1]
+        self._lf = vehicle.chassis.cg_to_front_axle_m
+        self._wheelbase = vehicle.wheelbase_m
+        self._angle_limit = vehicle.steering_actuator.angle_limit_rad
+        self._rate_limit = vehicle.steering_actuator.rate_limit_radps
+        self._bicycle = LinearBicycle.from_vehicle(vehicle)
+        self.geometry = SteeringGeometry()
+        self._has_command = False
+
+    def reset(self, geometry: SteeringGeometry | None = None) -> None:
+        """Forget the last command (the next one is not rate-limited) or continue from ``geometry``."""
+        self.geometry = geometry if geometry is not None else SteeringGeometry()
+        self._has_command = geometry is not None
+
+    def wheel_angles(self, geometry: SteeringGeometry) -> np.ndarray:
+        """Angles FL, FR, RL, RR of the wheels whose axes pass through the geometry's ICR."""
+        k = geometry.inverse_icr_offset_1pm
+        numerator = (self._x - self._lf) * k + geometry.front_axle_tan
+        return np.arctan2(numerator, 1.0 - self._y * k)
+
+    def rear_ratio(self, mode: str, speed_mps: float, config: ChassisConfig) -> float:
+        """tan(delta_r) / tan(delta_f) of the bicycle equivalent in ``mode``."""
+        if mode == "front":
+            return 0.0
+        if mode == "crab":
+            return 1.0
+        if mode == "four_wheel":
+            ratio = zero_side_slip_rear_ratio(self._bicycle, speed_mps)
+            return float(np.clip(ratio, config.four_wheel_ratio_min, config.four_wheel_ratio_max))
+        raise ValueError(f"steering mode must be one of {list(STEERING_MODES)}, got {mode!r}")
+
+    def target_geometry(self, front_wheel_angle_rad: float, rear_ratio: float) -> SteeringGeometry:
+        """Geometry with tan(delta_f) - tan(delta_r) = tan(delta_cmd) and delta_r = ratio delta_f.
+
+        ``rear_ratio`` = 1 is crab (all wheels at delta_cmd, no rotation).
+        """
+        command_tan = math.tan(front_wheel_angle_rad)
+        if rear_ratio >= 1.0:
+            return SteeringGeometry(command_tan, 0.0)
+        return SteeringGeometry(command_tan / (1.0 - rear_ratio), command_tan / self._wheelbase)
+
+    def angle_limit_scale(self, geometry: SteeringGeometry) -> float:
+        """Largest factor in [0, 1] that brings every wheel within the angle limit.
+
+        tan(delta_i(s)) = s a_i / (1 - s b_i); |s a_i| <= T (1 - s b_i) <=> s (|a_i| + T b_i) <= T.
+        """
+        k = geometry.inverse_icr_offset_1pm
+        a = (self._x - self._lf) * k + geometry.front_axle_tan
+        b = self._y * k
+        limit_tan = math.tan(self._angle_limit)
+        scale = 1.0
+        for a_i, b_i in zip(a, b, strict=True):
+            growth = abs(a_i) + limit_tan * b_i
+            if growth > 0.0:
+                scale = min(scale, limit_tan / growth)
+            if b_i > 0.0:
+                scale = min(scale, (1.0 - _MIN_ICR_DENOMINATOR) / b_i)
+        return scale
+
+    def step(
+        self, front_wheel_angle_rad: float, speed_mps: float, dt_s: float | None, config: ChassisConfig
+    ) -> tuple[np.ndarray, float, list[str]]:
+        """Wheel angles for one command, the rear ratio used, and the limits that bound.
+
+        ``dt_s`` is the time since the previous command (None: first command, no rate limit).
+        """
+        limits: list[str] = []
+        # (The four_wheel ratio's clip is part of the schedule, not a binding limit.)
+        ratio = self.rear_ratio(config.steering_mode, speed_mps, config)
+        target = self.target_geometry(front_wheel_angle_rad, ratio)
+        scale = self.angle_limit_scale(target)
+        if scale < 1.0:
+            target = target.scaled(scale)
+            limits.append("wheel_angle_limit")
+        if self._has_command and dt_s is not None:
+            fraction = self._rate_limited_fraction(target, self._rate_limit * dt_s)
+            if fraction < 1.0:
+                target = self.geometry.toward(target, fraction)
+                limits.append("steering_rate_limit")
+        self.geometry = target
+        self._has_command = True
+        return self.wheel_angles(target), ratio, limits
+
+    def _rate_limited_fraction(self, target: SteeringGeometry, max_change_rad: float) -> float:
+        """Largest fraction of the way from the current to the target geometry within the rate.
+
+        Each wheel's tan(angle) is a Moebius function of the fraction, so its angle moves
+        monotonically and the feasible fractions form one interval [0, f*]: bisection finds f*.
+        """
+        start = self.wheel_angles(self.geometry)
+        if np.max(np.abs(self.wheel_angles(target) - start)) <= max_change_rad:
+            return 1.0
+        low, high = 0.0, 1.0
+        for _ in range(_RATE_BISECTION_STEPS):
+            middle = 0.5 * (low + high)
+            change = np.abs(self.wheel_angles(self.geometry.toward(target, middle)) - start)
+            if np.max(change) <= max_change_rad:
+                low = middle
+            else:
+                high = middle
+        return low
+
+
+# ---------------------------------------------------------------------------------------------
+# Longitudinal
+# ---------------------------------------------------------------------------------------------
+class SpeedController:
+    """PI speed loop with acceleration and resistance feed-forward, conditional integration."""
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        c = vehicle.chassis
+        self._mass = c.mass_kg
+        #: Translating mass plus the four wheels' rotational inertia seen at the contact patch.
+        self.effective_mass_kg = c.mass_kg + 4.0 * c.wheel_inertia_kgm2 / c.wheel_radius_m**2
+        self._drag_factor = 0.5 * c.air_density_kgpm3 * c.drag_area_m2
+        self._rolling_force = c.rolling_resistance_coeff * c.mass_kg * GRAVITY_MPS2
+        self.integral_mps2 = 0.0
+        self._pending_error_mps: float | None = None
+
+    def reset(self) -> None:
+        self.integral_mps2 = 0.0
+        self._pending_error_mps = None
+
+    def resistance_force_n(self, speed_mps: float, config: ChassisConfig) -> float:
+        """Aero drag plus rolling resistance at ``speed_mps`` (signed like the speed)."""
+        rolling_share = float(np.clip(speed_mps / config.rolling_resistance_fade_speed_mps, -1.0, 1.0))
+        return self._drag_factor * speed_mps * abs(speed_mps) + self._rolling_force * rolling_share
+
+    def demand(
+        self,
+        target_speed_mps: float,
+        target_acceleration_mps2: float,
+        speed_mps: float,
+        dt_s: float | None,
+        config: ChassisConfig,
+    ) -> tuple[float, float, float]:
+        """Total longitudinal force demand, the speed error, and the sign of the feedback clip
+        (+1 clipped at the upper bound, -1 at the lower, 0 not clipped).
+
+        The integrator first takes the previous step's error over ``dt_s`` (forward Euler on the
+        stamps) if the previous step allowed it (:meth:`allow_integration`).
+        """
+        if self._pending_error_mps is not None and dt_s is not None:
+            self.integral_mps2 += config.speed_ki_1ps2 * self._pending_error_mps * dt_s
+            bound = config.speed_integral_limit_mps2
+            self.integral_mps2 = float(np.clip(self.integral_mps2, -bound, bound))
+        self._pending_error_mps = None
+        error = target_speed_mps - speed_mps
+        feedback = config.speed_kp_1ps * error + self.integral_mps2
+        bound = config.max_feedback_acceleration_mps2
+        clip_sign = float(np.sign(feedback)) if abs(feedback) > bound else 0.0
+        feedback = float(np.clip(feedback, -bound, bound))
+        force = (
+            self.effective_mass_kg * (target_acceleration_mps2 + feedback)
+            + self.resistance_force_n(speed_mps, config)
+        )
+        return force, error, clip_sign
+
+    def allow_integration(self, error_mps: float) -> None:
+        """Let the next step integrate ``error_mps`` (not called while the output is limited in
+        the error's direction: conditional-integration anti-windup)."""
+        self._pending_error_mps = error_mps
+
+
+def wheel_force_limits_n(
+    vehicle: VehicleParams,
+    friction_coefficient: float,
+    normal_load_n: np.ndarray,
+    lateral_force_n: np.ndarray,
+    angular_speed_radps: np.ndarray,
+) -> tuple[np.ndarray, list[str]]:
+    """Largest |longitudinal force| of each wheel and, per wheel, the limit that sets it.
+
+    min(motor torque / r, motor power / (|omega| r), sqrt((mu F_z)^2 - F_y^2)).
+    """
+    radius = vehicle.chassis.wheel_radius_m
+    motor = vehicle.drive_motor
+    torque_force = np.full(4, motor.torque_limit_nm / radius)
+    speed = np.abs(angular_speed_radps)
+    with np.errstate(divide="ignore"):
+        power_force = np.where(speed > 0.0, motor.power_limit_w / (speed * radius), np.inf)
+    grip = friction_coefficient * np.maximum(normal_load_n, 0.0)
+    friction_force = np.sqrt(np.maximum(grip**2 - lateral_force_n**2, 0.0))
+    candidates = np.vstack([torque_force, power_force, friction_force])
+    binding = np.argmin(candidates, axis=0)
+    names = ("motor_torque_limit", "motor_power_limit", "friction_limit")
+    return candidates.min(axis=0), [names[i] for i in binding]
+
+
+def distribute_longitudinal_force(
+    total_force_n: float,
+    wheel_angles_rad: np.ndarray,
+    normal_load_n: np.ndarray,
+    force_limit_n: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wheel longitudinal forces F_i (along each wheel) with sum F_i cos(delta_i) = demand.
+
+    F_i is proportional to the normal load F_z,i; a wheel that would exceed its limit is held at
+    it and the rest of the demand goes to the others in proportion to their loads (at most four
+    passes). Returns the forces and a mask of the wheels at their limit. If all wheels are at
+    their limit the sum falls short of the demand.
+    """
+    direction = 1.0 if total_force_n >= 0.0 else -1.0
+    need = abs(total_force_n)
+    cosines = np.cos(wheel_angles_rad)
+    loads = np.maximum(normal_load_n, 0.0)
+    magnitude = np.zeros(4)
+    saturated = force_limit_n <= 0.0
+    for _ in range(5):
+        free = ~saturated
+        remaining = need - float(np.sum(magnitude[saturated] * cosines[saturated]))
+        capacity = float(np.sum(loads[free] * cosines[free]))
+        if not free.any() or capacity <= 0.0:
+            break
+        share = max(remaining, 0.0) / capacity
+        magnitude[free] = share * loads[free]
+        over = free & (magnitude > force_limit_n)
+        if not over.any():
+            break
+        magnitude[over] = force_limit_n[over]
+        saturated |= over
+    magnitude = np.minimum(magnitude, np.maximum(force_limit_n, 0.0))
+    return direction * magnitude, saturated
+
+
+# ---------------------------------------------------------------------------------------------
+# The allocator
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ChassisCommand:
+    """The tracker's SteeringCommand content for one stamp."""
+
+    stamp_s: float
+    front_wheel_angle_rad: float
+    curvature_1pm: float
+    target_speed_mps: float
+    target_acceleration_mps2: float
+
+
+@dataclass(frozen=True)
+class ChassisMeasurement:
+    """Odometry and WheelStates of the command's stamp (arrays indexed FL, FR, RL, RR)."""
+
+    speed_mps: float
+    yaw_rate_radps: float
+    normal_load_n: tuple[float, float, float, float]
+    lateral_force_n: tuple[float, float, float, float]
+    angular_speed_radps: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class ChassisOutput:
+    """One WheelCommand and what shaped it."""
+
+    stamp_s: float
+    steering_angle_rad: tuple[float, float, float, float]
+    torque_nm: tuple[float, float, float, float]
+    demanded_force_n: float = 0.0
+    #: sum F_i cos(delta_i) of the distributed forces (without the yaw-moment pair).
+    achieved_force_n: float = 0.0
+    yaw_moment_nm: float = 0.0
+    rear_ratio: float = 0.0
+    speed_error_mps: float = 0.0
+    #: Names of the limits that bound this command, e.g. ``friction_limit:FL``.
+    active_limits: tuple[str, ...] = ()
+    #: Empty for a normal command; else why the angles were held and the torques ramped down.
+    fallback_reason: str = ""
+
+
+def invalid_fields(command: ChassisCommand, measurement: ChassisMeasurement | None = None) -> list[str]:
+    """Names of the non-finite (or wrongly sized) fields of a command and a measurement."""
+    bad = [f.name for f in dataclasses.fields(command) if not math.isfinite(getattr(command, f.name))]
+    if measurement is not None:
+        for f in dataclasses.fields(measurement):
+            value = getattr(measurement, f.name)
+            values = tuple(value) if isinstance(value, (tuple, list, np.ndarray)) else (value,)
+            if isinstance(value, (tuple, list, np.ndarray)) and len(values) != 4:
+                bad.append(f"measurement.{f.name} (size {len(values)}, expected 4)")
+            elif not all(math.isfinite(v) for v in values):
+                bad.append(f"measurement.{f.name}")
+    return bad
+
+
+class ChassisAllocator:
+    """Steering, speed loop and torque distribution for one command at a time (stamps rising)."""
+
+    def __init__(self, vehicle: VehicleParams, config: ChassisConfig | None = None) -> None:
+        self.vehicle = vehicle
+        self.config = (config or ChassisConfig()).validated()
+        self.steering = SteeringAllocator(vehicle)
+        self.speed = SpeedController(vehicle)
+        positions = np.array(vehicle.wheel_positions_m(), dtype=float)
+        self._x = positions[:, 0]
+        self._y = positions[:, 1]
+        self._last_stamp_s: float | None = None
+        self._last_output: ChassisOutput | None = None
+        self._in_fallback = False
+
+    @property
+    def last_output(self) -> ChassisOutput | None:
+        return self._last_output
+
+    def set_config(self, config: ChassisConfig) -> None:
+        """New tunables, keeping the state (a mode switch moves the wheels at the rate limit)."""
+        self.config = config.validated()
+
+    def reset(self) -> None:
+        self.steering.reset()
+        self.speed.reset()
+        self._last_stamp_s = None
+        self._last_output = None
+        self._in_fallback = False
+
+    def _time_step(self, stamp_s: float) -> float | None:
+        if self._last_stamp_s is None:
+            return None
+        dt = stamp_s - self._last_stamp_s
+        if dt <= 0.0:
+            raise ValueError(
+                f"chassis allocation: stamp {stamp_s:.9f} s is not after the previous "
+                f"{self._last_stamp_s:.9f} s (answer repeated stamps with the last output)"
+            )
+        # An integrator step never spans more than the staleness window.
+        return min(dt, self.config.steering_timeout_s)
+
+    def step(self, command: ChassisCommand, measurement: ChassisMeasurement) -> ChassisOutput:
+        """Wheel angles and torques for one command; non-finite input gives :meth:`hold`."""
+        bad = invalid_fields(command, measurement)
+        if bad:
+            return self.hold(command.stamp_s, "non-finite input: " + ", ".join(bad))
+        dt = self._time_step(command.stamp_s)
+        if self._in_fallback:
+            # Coming back from a fallback: the old integral no longer describes the vehicle.
+            self.speed.reset()
+            self._in_fallback = False
+        cfg = self.config
+        angles, ratio, limits = self.steering.step(
+            command.front_wheel_angle_rad, measurement.speed_mps, dt, cfg
+        )
+        force, error, feedback_clip_sign = self.speed.demand(
+            command.target_speed_mps, command.target_acceleration_mps2, measurement.speed_mps, dt, cfg
+        )
+        loads = np.asarray(measurement.normal_load_n, dtype=float)
+        capacity, capacity_names = wheel_force_limits_n(
+            self.vehicle,
+            cfg.friction_coefficient,
+            loads,
+            np.asarray(measurement.lateral_force_n, dtype=float),
+            np.asarray(measurement.angular_speed_radps, dtype=float),
+        )
+        forces, saturated = distribute_longitudinal_force(force, angles, loads, capacity)
+        achieved = float(np.sum(forces * np.cos(angles)))
+        for i in np.flatnonzero(saturated):
+            limits.append(f"{capacity_names[i]}:{WHEEL_NAMES[i]}")
+        unmet = abs(force - achieved) > 1e-6 * max(1.0, abs(force))
+        if unmet:
+            limits.append("longitudinal_force_unmet")
+        if feedback_clip_sign:
+            limits.append("speed_feedback_limit")
+        # Conditional integration: do not integrate further into a limit.
+        winding_up = error * feedback_clip_sign > 0.0 or (unmet and error * (force - achieved) > 0.0)
+        if not winding_up:
+            self.speed.allow_integration(error)
+
+        yaw_moment = 0.0
+        if cfg.yaw_moment_enabled:
+            forces, yaw_moment, yaw_limited = self._add_yaw_moment(
+                forces, angles, capacity, command, measurement
+            )
+            if yaw_limited:
+                limits.append("yaw_moment_limit")
+
+        torques = forces * self.vehicle.chassis.wheel_radius_m
+        output = ChassisOutput(
+            stamp_s=command.stamp_s,
+            steering_angle_rad=_four(angles),
+            torque_nm=_four(torques),
+            demanded_force_n=force,
+            achieved_force_n=achieved,
+            yaw_moment_nm=yaw_moment,
+            rear_ratio=ratio,
+            speed_error_mps=error,
+            active_limits=tuple(limits),
+        )
+        self._last_stamp_s = command.stamp_s
+        self._last_output = output
+        return output
+
+    def _add_yaw_moment(
+        self,
+        forces: np.ndarray,
+        angles: np.ndarray,
+        capacity: np.ndarray,
+        command: ChassisCommand,
+        measurement: ChassisMeasurement,
+    ) -> tuple[np.ndarray, float, bool]:
+        """Left/right differential force for M_z = I_z gain (kappa V_x - r), within capacity."""
+        cfg = self.config
+        reference_yaw_rate = (
+            0.0 if cfg.steering_mode == "crab" else command.curvature_1pm * measurement.speed_mps
+        )
+        iz = self.vehicle.chassis.yaw_inertia_kgm2
+        wanted = iz * cfg.yaw_moment_gain_1ps * (reference_yaw_rate - measurement.yaw_rate_radps)
+        moment = float(np.clip(wanted, -cfg.yaw_moment_limit_nm, cfg.yaw_moment_limit_nm))
+        # Yaw moment of a unit force along wheel i about the mass centre: x_i sin(d) - y_i cos(d).
+        arm = float(np.sum(_YAW_SIDE_SIGN * (self._x * np.sin(angles) - self._y * np.cos(angles))))
+        pair_force = moment / arm
+        # Each wheel must stay within +-capacity: bound the differential force accordingly.
+        low, high = -math.inf, math.inf
+        for sign, force_i, cap_i in zip(_YAW_SIDE_SIGN, forces, capacity, strict=True):
+            a, b = (-cap_i - force_i) / sign, (cap_i - force_i) / sign
+            low, high = max(low, min(a, b)), min(high, max(a, b))
+        limited_pair = float(np.clip(pair_force, low, high)) if low <= high else 0.0
+        limited = abs(limited_pair - pair_force) > 1e-9 or moment != wanted
+        return forces + _YAW_SIDE_SIGN * limited_pair, limited_pair * arm, limited
+
+    def hold(self, stamp_s: float, reason: str) -> ChassisOutput:
+        """Fallback for a bad or stale command: last valid angles, torques ramped towards zero."""
+        previous = self._last_output
+        angles = previous.steering_angle_rad if previous is not None else (0.0, 0.0, 0.0, 0.0)
+        torques = np.asarray(previous.torque_nm if previous is not None else (0.0,) * 4, dtype=float)
+        dt = self._time_step(stamp_s) if math.isfinite(stamp_s) else None
+        if dt is not None:
+            step = self.config.fallback_torque_ramp_nmps * dt
+            torques = np.sign(torques) * np.maximum(np.abs(torques) - step, 0.0)
+        output = ChassisOutput(
+            stamp_s=stamp_s,
+            steering_angle_rad=tuple(angles),  # type: ignore[arg-type]
+            torque_nm=_four(torques),
+            rear_ratio=previous.rear_ratio if previous is not None else 0.0,
+            active_limits=("fallback",),
+            fallback_reason=reason,
+        )
+        self.speed.reset()
+        self._in_fallback = True
+        if math.isfinite(stamp_s):
+            self._last_stamp_s = stamp_s
+        self._last_output = output
+        return output
+
+
+def _four(values: np.ndarray) -> tuple[float, float, float, float]:
+    return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
