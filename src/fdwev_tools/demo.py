@@ -1,0 +1,91 @@
+"""``scripts/demo``: the paper's experiment redone (section 5): CC and MPC at 30 and 50 km/h.
+
+Four lockstep runs through the park, each recorded to a bag; then, from the bags alone, the six
+panels of each run, ``metrics.json`` and ``comparison.md`` with our numbers beside the paper's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from fdwev_tools.launch import DEFAULT_PARAMS_FILE, run_graph, run_name
+from fdwev_tools.metrics import compute_metrics
+from fdwev_tools.report import metrics_table, plot_run
+from fdwev_tools.run_data import load_run
+
+#: The paper's maximum lateral deviations [m] (section 5 and conclusion): "about" / "within".
+PAPER_MAX_DEVIATION_M = {("cc", 30.0): 0.3, ("cc", 50.0): 0.6, ("mpc", 30.0): 0.3, ("mpc", 50.0): 0.5}
+RUNS = (("cc", 30.0), ("mpc", 30.0), ("cc", 50.0), ("mpc", 50.0))
+
+
+def comparison_markdown(rows: list[dict], scenario: str) -> str:
+    """Our maximum lateral deviation beside the paper's, with the verdict, per run."""
+    lines = [
+        f"# CC and MPC through the `{scenario}` scenario, beside the paper",
+        "",
+        "| controller | speed [km/h] | paper max abs dev [m] | ours max abs dev [m] | ours RMS dev [m] "
+        "| meets paper | goal | collisions | max abs a_y [m/s2] | planned max a_y [m/s2] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        paper = PAPER_MAX_DEVIATION_M.get((r["controller"], r["speed_kmh"]))
+        ours = r["max_abs_lateral_deviation_m"]
+        meets = "yes" if paper is not None and ours <= paper and r["reached_goal"] else "no"
+        lines.append(
+            f"| {r['controller'].upper()} | {r['speed_kmh']:g} | {paper} | {ours:.3f} | "
+            f"{r['rms_lateral_deviation_m']:.3f} | {meets} | {r['run_state']} | {r['collisions']} | "
+            f"{r['max_abs_lateral_accel_mps2']:.2f} | {r['planned_max_lateral_accel_mps2']:.2f} |"
+        )
+    lines += ["", "All metrics:", "", metrics_table(rows), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
+    parser.add_argument("--scenario", default="park")
+    parser.add_argument("--params", type=Path, default=DEFAULT_PARAMS_FILE)
+    parser.add_argument("--single-process", action="store_true", help="each run in one process")
+    args = parser.parse_args(argv)
+    out: Path = args.out
+    if out.exists() and any(out.iterdir()):
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        out = out / stamp
+        print(f"demo: {args.out} is not empty; writing to {out}")
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    failures = 0
+    for controller, speed in RUNS:
+        label = f"{controller.upper()} {speed:g} km/h"
+        print(f"demo: {label}: running")
+        result = run_graph(
+            args.scenario, controller, speed, out, params_file=args.params,
+            single_process=args.single_process,
+            progress=lambda line, label=label: print(f"\r  {label}: {line}", end="", flush=True),
+        )
+        print(f"\r  {label}: {result.state} in {result.wall_time_s:.1f} s wall"
+              f" (real-time factor {float(result.values.get('real_time_factor', 'nan')):.1f})")
+        bag = out / run_name(controller, speed)
+        if not bag.exists():
+            print(f"demo: {label}: no bag was written ({result.message})", file=sys.stderr)
+            failures += 1
+            continue
+        run = load_run(bag)
+        metrics = compute_metrics(run, speed, wall_time_s=result.wall_time_s)
+        plot_run(run, metrics, out / f"{bag.name}.png")
+        rows.append(metrics.as_dict())
+        failures += int(result.exit_code != 0)
+    (out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out / "comparison.md").write_text(comparison_markdown(rows, args.scenario))
+    print()
+    print(metrics_table(rows))
+    print(f"\ndemo: figures, bags, metrics.json and comparison.md in {out}")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,317 @@
+"""``fdwev-launch``: start the whole graph for one scenario run, supervise it, end it cleanly.
+
+ROS 2 launch is not available from PyPI, so this plain script does its job: it writes the run's
+parameter file (``DIR/params.yaml``: the project's ``config/params.yaml`` plus this run's
+overrides), starts sim, planner, preview, tracker, chassis and recorder as separate processes
+(or, with ``--single-process``, as nodes of one process under one executor), and watches the
+sim's run state on ``/diagnostics``.
+
+Exit status: 0 when the vehicle reaches the goal; 1 on collision, timeout or a failed start;
+2 on bad arguments; 3 when a child process dies (its name and exit status are printed);
+130 on Ctrl-C (everything is stopped within 2 s, the bag keeps what was recorded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fdwev_common.scenario import load_scenario, scenario_path
+from fdwev_common.vehicle_params import CONFIG_DIR
+
+DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
+SIM_STATUS_NAME = "fdwev_sim: run"
+FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1}
+STOP_GRACE_S = 1.5
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the graph: its ROS name, its module (with main()) and its node class."""
+
+    name: str
+    module: str
+    node_class: str
+
+
+GRAPH: tuple[NodeSpec, ...] = (
+    NodeSpec("recorder", "fdwev_tools.recorder_node", "RecorderNode"),
+    NodeSpec("planner", "fdwev_planning.planner_node", "PlannerNode"),
+    NodeSpec("preview", "fdwev_control.preview_node", "PreviewNode"),
+    NodeSpec("tracker", "fdwev_control.tracker_node", "TrackerNode"),
+    NodeSpec("chassis", "fdwev_control.chassis_node", "ChassisNode"),
+    NodeSpec("sim", "fdwev_sim.sim_node", "SimNode"),
+)
+
+
+def run_name(controller: str, speed_kmh: float) -> str:
+    """Runs are named ``<controller>_<speed>kmh``; the report reads the speed back from it."""
+    return f"{controller}_{speed_kmh:g}kmh"
+
+
+def write_run_params(
+    base_file: Path,
+    out_file: Path,
+    scenario: str,
+    controller: str,
+    speed_kmh: float,
+    realtime: bool,
+    bag_path: Path | None,
+) -> dict[str, dict[str, Any]]:
+    """This run's parameter file: the base file with the run's choices laid over it."""
+    with open(base_file, encoding="utf-8") as f:
+        base = yaml.safe_load(f) or {}
+    overrides: dict[str, dict[str, Any]] = {
+        "/**": {"use_sim_time": True},
+        "sim": {
+            "scenario": scenario,
+            "mode": "realtime" if realtime else "lockstep",
+            # preview, tracker, chassis (+ recorder) must all see the first odometry sample.
+            "min_odometry_subscribers": 4 if bag_path is not None else 3,
+            "use_sim_time": False,  # the sim is the clock
+        },
+        "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
+        "tracker": {"controller": controller},
+    }
+    if bag_path is not None:
+        overrides["recorder"] = {"bag_path": str(bag_path)}
+    params: dict[str, dict[str, Any]] = {}
+    for node in {*base, *overrides}:
+        section = dict((base.get(node) or {}).get("ros__parameters", {}))
+        section.update(overrides.get(node, {}))
+        params[node] = {"ros__parameters": section}
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(out_file, "w", encoding="utf-8") as f:
+        yaml.safe_dump(params, f, sort_keys=True)
+    return params
+
+
+class RunWatcher:
+    """Follows the sim's ``fdwev_sim: run`` status on /diagnostics."""
+
+    def __init__(self, node: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.state = "waiting"
+        self.values: dict[str, str] = {}
+        self.last_print = 0.0
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name == SIM_STATUS_NAME:
+                self.values = {kv.key: kv.value for kv in status.values}
+                self.state = self.values.get("run_state", self.state)
+
+    def progress(self) -> str:
+        v = self.values
+        return (
+            f"{self.state}: sim {float(v.get('sim_time_s', 0.0)):6.1f} s, "
+            f"real-time factor {float(v.get('real_time_factor', 0.0)):5.1f}, "
+            f"min clearance {float(v.get('min_clearance_m', float('nan'))):5.2f} m"
+        )
+
+
+class Supervisor:
+    """Child processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace)."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.children: list[tuple[str, subprocess.Popen]] = []
+
+    def start(self, spec: NodeSpec, params_file: Path) -> None:
+        log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - owned by the child
+        cmd = [
+            sys.executable, "-m", spec.module, "--ros-args",
+            "-r", f"__node:={spec.name}", "--params-file", str(params_file),
+        ]
+        proc = subprocess.Popen(
+            cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+        )
+        log.close()
+        self.children.append((spec.name, proc))
+
+    def dead_child(self) -> tuple[str, int] | None:
+        for name, proc in self.children:
+            code = proc.poll()
+            if code is not None:
+                return name, code
+        return None
+
+    def stop_all(self) -> None:
+        """Stop every child within about 2 s; the recorder last, so it keeps the final messages."""
+        ordered = [c for c in self.children if c[0] != "recorder"] + [
+            c for c in self.children if c[0] == "recorder"
+        ]
+        for _name, proc in ordered:
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for _name, proc in ordered:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        for _name, proc in ordered:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=1.0)
+
+
+def _init_rclpy(params_file: Path) -> Any:
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(args=["fdwev-launch", "--ros-args", "--params-file", str(params_file)], context=context)
+    return context
+
+
+def _load_node_class(spec: NodeSpec) -> Callable[..., Any]:
+    return getattr(importlib.import_module(spec.module), spec.node_class)
+
+
+@dataclass
+class RunResult:
+    exit_code: int
+    state: str
+    message: str
+    wall_time_s: float
+    values: dict[str, str]
+
+
+def run_graph(
+    scenario: str,
+    controller: str,
+    speed_kmh: float,
+    out_dir: Path,
+    *,
+    params_file: Path = DEFAULT_PARAMS_FILE,
+    single_process: bool = False,
+    realtime: bool = False,
+    record: bool = True,
+    wall_timeout_s: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run one scenario to its end and return how it ended."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    scen = load_scenario(scenario)  # fail early, naming the file and field
+    name = run_name(controller, speed_kmh)
+    run_dir = out_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    bag_path = run_dir / name if record else None
+    if bag_path is not None and bag_path.exists():
+        raise FileExistsError(f"{bag_path} exists: choose another --out or remove it")
+    params = run_dir / f"{name}.params.yaml"
+    write_run_params(
+        params_file, params, str(scenario_path(scenario)), controller, speed_kmh, realtime, bag_path
+    )
+    graph = [s for s in GRAPH if record or s.name != "recorder"]
+    timeout = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
+    context = _init_rclpy(params)
+    executor = SingleThreadedExecutor(context=context)
+    supervisor = Supervisor(run_dir)
+    nodes: list[Any] = []
+    started = time.monotonic()
+    result: RunResult | None = None
+    try:
+        watcher_node = Node("launch_supervisor", context=context)
+        nodes.append(watcher_node)
+        watcher = RunWatcher(watcher_node)
+        executor.add_node(watcher_node)
+        for spec in graph:
+            if single_process:
+                node = _load_node_class(spec)(context=context)
+                nodes.append(node)
+                executor.add_node(node)
+            else:
+                supervisor.start(spec, params)
+        last_print = 0.0
+        while result is None:
+            executor.spin_once(timeout_sec=0.02 if single_process else 0.05)
+            now = time.monotonic()
+            if progress is not None and now - last_print > 1.0:
+                progress(watcher.progress())
+                last_print = now
+            if watcher.state in FINAL_STATES:
+                result = RunResult(FINAL_STATES[watcher.state], watcher.state, watcher.progress(),
+                                   now - started, dict(watcher.values))
+            elif (dead := supervisor.dead_child()) is not None:
+                child, code = dead
+                result = RunResult(3, "child_died",
+                                   f"node process '{child}' exited with status {code} "
+                                   f"(log: {run_dir / (child + '.log')})", now - started, dict(watcher.values))
+            elif now - started > timeout:
+                result = RunResult(1, "wall_timeout", f"no result within {timeout:.0f} s wall time",
+                                   now - started, dict(watcher.values))
+    except KeyboardInterrupt:
+        result = RunResult(130, "interrupted", "interrupted by Ctrl-C", time.monotonic() - started, {})
+        raise
+    finally:
+        supervisor.stop_all()
+        for node in reversed(nodes):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        with contextlib.suppress(Exception):
+            import rclpy
+
+            rclpy.shutdown(context=context)
+    return result
+
+
+def _interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="fdwev-launch", description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="park", help="scenario name or YAML file")
+    parser.add_argument("--controller", choices=("cc", "mpc"), default="mpc")
+    parser.add_argument("--speed-kmh", type=float, default=30.0, help="set speed V_set [km/h]")
+    parser.add_argument("--out", type=Path, default=Path("runs/launch"), help="output folder")
+    parser.add_argument("--params", type=Path, default=DEFAULT_PARAMS_FILE, help="ROS params file")
+    parser.add_argument("--single-process", action="store_true", help="all nodes in one process")
+    parser.add_argument("--realtime", action="store_true", help="pace the sim to the wall clock")
+    parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    parser.add_argument("--wall-timeout-s", type=float, default=None)
+    args = parser.parse_args(argv)
+    if args.speed_kmh <= 0.0:
+        parser.error("--speed-kmh must be positive")
+
+    def show(line: str) -> None:
+        print(f"\r{line}", end="", flush=True)
+
+    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run like Ctrl-C does
+    try:
+        result = run_graph(
+            args.scenario, args.controller, args.speed_kmh, args.out, params_file=args.params,
+            single_process=args.single_process, realtime=args.realtime, record=not args.no_record,
+            wall_timeout_s=args.wall_timeout_s, progress=show,
+        )
+    except KeyboardInterrupt:
+        print("\nfdwev-launch: interrupted; all nodes stopped", file=sys.stderr)
+        return 130
+    except (FileExistsError, ValueError) as exc:
+        print(f"fdwev-launch: {exc}", file=sys.stderr)
+        return 2
+    print(f"\nfdwev-launch: {result.state}: {result.message} ({result.wall_time_s:.1f} s wall)")
+    return result.exit_code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,113 @@
+"""Run metrics computed from a recorded run alone (paper, section 5: the figures' quantities).
+
+Lateral deviation is recomputed from the recorded odometry against the recorded trajectory with
+the project's one path-geometry module, so the figure does not depend on what a controller
+believed. With sensing noise off (the default) odometry is the plant's true state at its stamp.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from fdwev_tools.run_data import RunData
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    controller: str
+    speed_kmh: float
+    reached_goal: bool
+    run_state: str
+    collisions: int
+    max_abs_lateral_deviation_m: float
+    rms_lateral_deviation_m: float
+    max_abs_lateral_accel_mps2: float
+    planned_max_lateral_accel_mps2: float
+    max_abs_steering_wheel_angle_deg: float
+    max_abs_steering_wheel_rate_degps: float
+    rms_speed_error_mps: float
+    min_clearance_m: float
+    sim_time_s: float
+    time_to_goal_s: float | None
+    controller_tick_p50_ms: float
+    controller_tick_p99_ms: float
+    controller_fallbacks: int
+    wall_time_s: float | None = None
+    real_time_factor: float | None = None
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def lateral_deviation_series(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps, signed lateral deviation) of every odometry sample while on the path.
+
+    Samples whose projection lies beyond the path's end (stopped at the goal) are left out.
+    """
+    if run.trajectory is None or run.odom_t.size == 0:
+        return np.zeros(0), np.zeros(0)
+    path = run.trajectory
+    stamps, deviations = [], []
+    hint = None
+    for t, x, y, yaw in zip(run.odom_t, run.x_m, run.y_m, run.yaw_rad, strict=True):
+        proj = path.project(float(x), float(y), float(yaw), hint)
+        hint = proj.arc_length_m
+        if proj.beyond_end:
+            continue
+        stamps.append(t)
+        deviations.append(proj.lateral_deviation_m)
+    return np.array(stamps), np.array(deviations)
+
+
+def _max_abs(values: np.ndarray) -> float:
+    return float(np.max(np.abs(values))) if values.size else math.nan
+
+
+def compute_metrics(run: RunData, speed_kmh: float, wall_time_s: float | None = None) -> RunMetrics:
+    """The report's metrics for one run."""
+    _, deviation = lateral_deviation_series(run)
+    status = run.sim_status
+    run_state = status.get("run_state", "unknown")
+    sim_time = float(status.get("sim_time_s", run.odom_t[-1] if run.odom_t.size else math.nan))
+    swa = run.steering_wheel_angle_rad
+    if swa.size >= 2:
+        rate = np.diff(swa) / np.maximum(np.diff(run.steering_t), 1e-9)
+    else:
+        rate = np.zeros(0)
+    # Speed error against the reference at the same stamps (the tracker's target speed).
+    if run.steering_t.size and run.odom_t.size:
+        actual = np.interp(run.steering_t, run.odom_t, run.vx_mps)
+        speed_error = actual - run.target_speed_mps
+        rms_speed_error = float(np.sqrt(np.mean(speed_error**2)))
+    else:
+        rms_speed_error = math.nan
+    planned_lat = math.nan
+    if run.trajectory is not None:
+        planned_lat = float(np.max(np.abs(run.trajectory.curvature) * run.trajectory.speed**2))
+    ticks = run.solve_time_ms
+    rtf = status.get("real_time_factor")
+    return RunMetrics(
+        controller=run.controllers[-1] if run.controllers else "unknown",
+        speed_kmh=speed_kmh,
+        reached_goal=run_state == "goal_reached",
+        run_state=run_state,
+        collisions=int(float(status.get("contacts", "0"))),
+        max_abs_lateral_deviation_m=_max_abs(deviation),
+        rms_lateral_deviation_m=float(np.sqrt(np.mean(deviation**2))) if deviation.size else math.nan,
+        max_abs_lateral_accel_mps2=_max_abs(run.lateral_accel_mps2),
+        planned_max_lateral_accel_mps2=planned_lat,
+        max_abs_steering_wheel_angle_deg=math.degrees(_max_abs(swa)),
+        max_abs_steering_wheel_rate_degps=math.degrees(_max_abs(rate)),
+        rms_speed_error_mps=rms_speed_error,
+        min_clearance_m=float(status.get("min_clearance_m", math.nan)),
+        sim_time_s=sim_time,
+        time_to_goal_s=sim_time if run_state == "goal_reached" else None,
+        controller_tick_p50_ms=float(np.percentile(ticks, 50)) if ticks.size else math.nan,
+        controller_tick_p99_ms=float(np.percentile(ticks, 99)) if ticks.size else math.nan,
+        controller_fallbacks=run.fallbacks,
+        wall_time_s=wall_time_s,
+        real_time_factor=float(rtf) if rtf is not None else None,
+    )
