@@ -1,0 +1,188 @@
+"""Chassis node on a ROS graph: lockstep answers, repeated stamps, bad and stale input, params."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fdwev_msgs.msg import SteeringCommand, WheelCommand, WheelStates
+from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fdwev_common.vehicle_params import load_vehicle_params
+from fdwev_control.chassis_node import DIAGNOSTIC_NAME, ChassisNode
+from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns
+
+VEHICLE = load_vehicle_params()
+FRONT, REAR = (load / 2.0 for load in VEHICLE.static_axle_loads_n())
+PERIOD_NS = 20_000_000
+START_NS = 1_000_000_000
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+
+
+class Driver:
+    """Plays the sim and the tracker around one in-process chassis node."""
+
+    def __init__(self, graph, overrides: list[Parameter] | None = None) -> None:
+        self.graph = graph
+        self.chassis = graph.add(ChassisNode(context=graph.context, parameter_overrides=overrides or []))
+        node = graph.node("chassis_test_driver")
+        self.odom_pub = node.create_publisher(Odometry, "/vehicle/odom", QOS)
+        self.wheels_pub = node.create_publisher(WheelStates, "/vehicle/wheel_states", QOS)
+        self.steer_pub = node.create_publisher(SteeringCommand, "/control/steering_cmd", QOS)
+        self.commands: list[WheelCommand] = []
+        self.diagnostics: list[DiagnosticStatus] = []
+        node.create_subscription(WheelCommand, "/chassis/wheel_cmd", self.commands.append, QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QOS)
+        graph.spin_until(
+            lambda: all(
+                p.get_subscription_count() >= 1 for p in (self.odom_pub, self.wheels_pub, self.steer_pub)
+            )
+            and node.count_publishers("/chassis/wheel_cmd") >= 1,
+            what="chassis node discovery",
+        )
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        self.diagnostics += [s for s in msg.status if s.name == DIAGNOSTIC_NAME]
+
+    def sensors(self, stamp_ns: int, speed: float = 8.0) -> None:
+        odom = Odometry()
+        odom.header.stamp = ns_to_stamp(stamp_ns)
+        odom.twist.twist.linear.x = speed
+        self.odom_pub.publish(odom)
+        wheels = WheelStates()
+        wheels.header.stamp = ns_to_stamp(stamp_ns)
+        wheels.normal_load_n = np.array([FRONT, FRONT, REAR, REAR])
+        wheels.angular_speed_radps = np.full(4, speed / VEHICLE.chassis.wheel_radius_m)
+        self.wheels_pub.publish(wheels)
+
+    def steer(self, stamp_ns: int, angle: float = 0.1, speed: float = 9.0, accel: float = 0.5) -> None:
+        msg = SteeringCommand()
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        msg.front_wheel_angle_rad = angle
+        msg.curvature_1pm = angle / VEHICLE.wheelbase_m
+        msg.target_speed_mps = speed
+        msg.target_acceleration_mps2 = accel
+        msg.controller = "cc"
+        self.steer_pub.publish(msg)
+
+    def wait_commands(self, count: int) -> WheelCommand:
+        self.graph.spin_until(lambda: len(self.commands) >= count, what=f"{count} wheel commands")
+        return self.commands[-1]
+
+    def step(self, k: int, **steer_args: float) -> WheelCommand:
+        """One lockstep period: sensors, then the steering command; wait for the answer."""
+        count = len(self.commands)
+        self.sensors(START_NS + k * PERIOD_NS)
+        self.steer(START_NS + k * PERIOD_NS, **steer_args)
+        return self.wait_commands(count + 1)
+
+
+def test_one_answer_per_command_with_its_stamp_once_all_inputs_of_that_stamp_arrived(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    stamp = START_NS
+    driver.steer(stamp)  # command first: no odometry / wheel states of its stamp yet
+    ros_graph.spin_for(0.2)
+    assert driver.commands == []
+    driver.sensors(stamp)
+    answer = driver.wait_commands(1)
+    assert stamp_to_ns(answer.header.stamp) == stamp
+    assert answer.steering_angle_rad[0] > answer.steering_angle_rad[1] > 0.0  # left turn, Ackermann
+    assert np.all(np.array(answer.steering_angle_rad[2:]) == 0.0)  # default mode: front
+    for k in range(1, 6):
+        answer = driver.step(k)
+        assert stamp_to_ns(answer.header.stamp) == START_NS + k * PERIOD_NS
+    ros_graph.spin_for(0.2)
+    assert len(driver.commands) == 6
+
+
+def test_a_repeated_stamp_is_answered_by_republishing(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    for k in range(3):
+        first = driver.step(k)
+    driver.sensors(START_NS + 2 * PERIOD_NS)  # the sim re-sends the step, the tracker answers again
+    driver.steer(START_NS + 2 * PERIOD_NS, angle=0.3, speed=20.0)
+    again = driver.wait_commands(4)
+    assert stamp_to_ns(again.header.stamp) == START_NS + 2 * PERIOD_NS
+    assert list(again.torque_nm) == list(first.torque_nm)
+    assert list(again.steering_angle_rad) == list(first.steering_angle_rad)
+
+
+def test_nan_command_holds_angles_ramps_torque_and_reports(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    for k in range(5):
+        valid = driver.step(k)
+    assert min(valid.torque_nm) > 50.0
+    torques = [np.array(valid.torque_nm)]
+    for k in range(5, 40):
+        answer = driver.step(k, speed=math.nan)
+        assert list(answer.steering_angle_rad) == list(valid.steering_angle_rad)
+        torques.append(np.array(answer.torque_nm))
+    magnitudes = np.abs(np.array(torques))
+    assert np.all(np.diff(magnitudes, axis=0) <= 0.0)
+    assert np.all(np.diff(magnitudes, axis=0) >= -2000.0 * 0.02 - 1e-9)  # the default ramp
+    assert np.all(magnitudes[-1] == 0.0)
+    ros_graph.spin_until(lambda: any(d.level == DiagnosticStatus.ERROR for d in driver.diagnostics))
+    error = next(d for d in driver.diagnostics if d.level == DiagnosticStatus.ERROR)
+    assert "target_speed_mps" in error.message
+
+
+def test_a_silent_tracker_makes_the_chassis_hold_after_the_timeout(ros_graph) -> None:
+    driver = Driver(ros_graph, [Parameter("steering_timeout_s", value=0.1)])
+    for k in range(3):
+        valid = driver.step(k)
+    # The tracker stops; the sim goes on (after its own command timeout) with new samples.
+    k = 3
+    while not driver.commands or stamp_to_ns(driver.commands[-1].header.stamp) != START_NS + 8 * PERIOD_NS:
+        assert k <= 8, "the chassis answered before the steering timeout"
+        driver.sensors(START_NS + k * PERIOD_NS)
+        ros_graph.spin_for(0.1)
+        k += 1
+    held = driver.commands[-1]
+    # Newest command at step 2; step 8 is the first more than 0.1 s later.
+    assert len(driver.commands) == 4
+    assert list(held.steering_angle_rad) == list(valid.steering_angle_rad)
+    assert np.all(np.abs(held.torque_nm) < np.abs(valid.torque_nm))
+    ros_graph.spin_until(lambda: any("stale" in d.message for d in driver.diagnostics))
+    # When the tracker comes back, normal commands resume.
+    answer = driver.step(9)
+    assert stamp_to_ns(answer.header.stamp) == START_NS + 9 * PERIOD_NS
+    assert min(answer.torque_nm) > 0.0
+
+
+def test_binding_limits_are_reported_on_diagnostics(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    driver.step(0, speed=8.0, accel=0.0)
+    driver.step(1, speed=30.0, accel=0.0)  # a big speed error: feedback acceleration clipped
+    ros_graph.spin_until(lambda: any(d.level == DiagnosticStatus.WARN for d in driver.diagnostics))
+    warn = next(d for d in driver.diagnostics if d.level == DiagnosticStatus.WARN)
+    assert "speed_feedback_limit" in {kv.value for kv in warn.values if kv.key == "active_limits"}.pop()
+    driver.step(2, speed=8.0, accel=0.0)
+    ros_graph.spin_until(lambda: driver.diagnostics[-1].level == DiagnosticStatus.OK, what="OK after clear")
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "reason"),
+    [
+        ("steering_mode", "diagonal", "one of"),
+        ("speed_kp_1ps", -1.0, "out of range"),
+        ("four_wheel_ratio_max", float("nan"), "out of range"),
+    ],
+)
+def test_invalid_parameters_are_rejected_with_a_reason(ros_graph, name, value, reason) -> None:
+    node = ros_graph.add(ChassisNode(context=ros_graph.context))
+    (result,) = node.set_parameters([Parameter(name, value=value)])
+    assert not result.successful and reason in result.reason
+
+
+def test_mode_switch_while_running_takes_effect(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    driver.step(0, angle=0.05)
+    (result,) = driver.chassis.set_parameters([Parameter("steering_mode", value="crab")])
+    assert result.successful
+    for k in range(1, 12):
+        answer = driver.step(k, angle=0.05)
+    np.testing.assert_allclose(answer.steering_angle_rad, 0.05, atol=1e-12)
