@@ -202,16 +202,41 @@ class ReferencePath:
             beyond_end=bool(beyond),
         )
 
-    def point_in_body_frame(self, arc_length_m: float, x: float, y: float, yaw: float) -> tuple[float, float]:
+    def point_in_body_frame(
+        self, arc_length_m: float, x: float, y: float, yaw: float, *, extrapolate: bool = False
+    ) -> tuple[float, float]:
         """The path point at ``arc_length_m`` in the vehicle frame at pose (x, y, yaw).
 
         Its y component at s + L_eff is the preview deviation y_L2 of the paper (section 2),
-        with REP-103 sign (positive when the path ahead lies to the vehicle's left).
+        with REP-103 sign (positive when the path ahead lies to the vehicle's left). With
+        ``extrapolate`` an arc length beyond an end continues along that end's tangent (see
+        :meth:`position_at`) instead of being clamped.
         """
-        p = self.sample(arc_length_m)
-        ex, ey = float(p["x"]) - x, float(p["y"]) - y
+        px, py = self.position_at(arc_length_m) if extrapolate else self._clamped_position(arc_length_m)
+        ex, ey = px - x, py - y
         c, s = math.cos(yaw), math.sin(yaw)
         return c * ex + s * ey, -s * ex + c * ey
+
+    def _clamped_position(self, arc_length_m: float) -> tuple[float, float]:
+        p = self.sample(arc_length_m)
+        return float(p["x"]), float(p["y"])
+
+    def position_at(self, arc_length_m: float) -> tuple[float, float]:
+        """Position at an arc length; beyond an end, straight on along the end's tangent.
+
+        A preview point L_eff ahead thus stays L_eff ahead when the vehicle nears the path's end,
+        instead of sliding back onto the last point (which would shorten the real preview distance
+        under a controller that still divides by L_eff).
+        """
+        if 0.0 <= arc_length_m <= self.length_m:
+            return self._clamped_position(arc_length_m)
+        end = 0 if arc_length_m < 0.0 else self.s.size - 1
+        beyond = arc_length_m - self.s[end]
+        heading = self.yaw[end]
+        return (
+            float(self.x[end] + beyond * math.cos(heading)),
+            float(self.y[end] + beyond * math.sin(heading)),
+        )
 
     def distance_to_polyline(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Euclidean distance of each query point to the whole polyline (global, not hinted)."""
