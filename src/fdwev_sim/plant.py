@@ -1,0 +1,440 @@
+"""Nonlinear planar model of a four-wheel-steered, four-wheel-driven EV (stands in for CarSim).
+
+States (20): the planar chassis ``X, Y, yaw`` (``map``), ``v_x, v_y, yaw rate`` (``base_link``,
+REP-103), two load-transfer accelerations, and per wheel (order FL, FR, RL, RR) the spin speed,
+the actual steering angle and the delivered motor torque state.
+
+Physics per wheel (all vectorised over the four wheels):
+
+* Magic Formula tyre with combined slip and load sensitivity (:mod:`fdwev_sim.tyre`).
+* Quasi-static longitudinal and lateral load transfer ``dFz = m a h / L`` and ``m a h / t``. The
+  accelerations that set it pass through a first-order lag (``load_transfer_lag_s``): it breaks
+  the algebraic loop loads -> forces -> accelerations -> loads, and stands in for pitch/roll
+  dynamics; in steady state the transfer is exactly quasi-static. Lateral transfer is split
+  between the axles by ``front_lateral_transfer_share`` (default: the static front axle share).
+* Aerodynamic drag ``1/2 rho C_d A v_x |v_x|`` and rolling resistance ``c_rr F_z r`` as a moment
+  at each wheel.
+* Steering actuator: the command is clipped to the angle limit, then followed by a first-order
+  lag whose rate is clipped to the rate limit.
+* Motor: the command is clipped to the torque limit, then followed by a first-order lag; the
+  delivered torque is further limited by the power limit ``|T| <= P / |omega|``.
+
+Low speed. The slip ratio ``(omega r - v_x) / max(|v_x|, v_floor)`` and the slip angle
+``-atan(v_y / max(|v_x|, v_floor,lat))`` never divide by ~0. The wheel-spin mode has the stiffness
+``r^2 K_kappa / (J v)``; the floor is raised (``effective_slip_speed_floors``) to the speed at which
+the explicit RK4 step stays stable, so the plant is well-behaved at any speed. Below the floor the
+tyre acts as a linear damper on the slip speed, which is what makes braking to a stop settle
+without oscillation. A negative (braking) torque fades out linearly below
+``standstill_wheel_speed_radps``: it brakes a rolling wheel and holds a stopped one, but never
+drives the vehicle backwards. Reverse driving is not modelled.
+
+Integration: fixed-step RK4 at ``integration_rate_hz`` (>= 500 Hz), independent of the control
+period; commands are held over a call to :meth:`VehiclePlant.advance`. The derivative and the RK4
+loop are compiled with numba (the pure-numpy equivalents measured about 30x too slow, see
+``scripts/bench_plant``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from fdwev_common.scenario import Pose2D
+from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams, tyre_cornering_stiffness_npr
+from fdwev_sim.tyre import pack_tyre_coefficients, peak_force_n, tyre_forces
+
+N_WHEELS = 4
+WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+
+# -- state layout -----------------------------------------------------------------------------------
+X, Y, YAW, VX, VY, YAW_RATE, AX_LAGGED, AY_LAGGED = range(8)
+OMEGA = slice(8, 12)
+STEER = slice(12, 16)
+TORQUE = slice(16, 20)
+N_STATES = 20
+
+# -- packed parameter vector (numba takes arrays, not dataclasses) -----------------------------------
+(
+    P_MASS, P_IZ, P_CG_HEIGHT, P_WHEEL_RADIUS, P_WHEEL_INERTIA, P_DRAG, P_ROLLING,
+    P_WHEELBASE, P_TRACK, P_LF, P_LR, P_STEER_RATE, P_STEER_TAU, P_TORQUE_LIMIT, P_POWER_LIMIT,
+    P_MOTOR_TAU, P_FLOOR_LONG, P_FLOOR_LAT, P_STANDSTILL_OMEGA, P_LOAD_LAG, P_GRAVITY,
+) = range(21)
+N_PARAMS = 21
+
+# -- per-wheel constant rows: position, static load, load-transfer coefficients -----------------------
+W_X, W_Y, W_STATIC_LOAD, W_LONG_TRANSFER, W_LAT_TRANSFER = range(5)
+
+#: |lambda dt| kept below this for the stiffest linear mode (RK4 is stable up to about 2.78).
+RK4_STABILITY_MARGIN = 2.5
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Numerical and modelling settings of the plant that are not vehicle data."""
+
+    #: Internal fixed RK4 rate [Hz]; independent of the control period.
+    integration_rate_hz: float = 1000.0
+    #: Road adhesion coefficient mu (scenario value; the paper's 0.85).
+    road_adhesion_mu: float = 0.85
+    #: Lag of the accelerations that set the load transfer [s] (stands in for pitch/roll).
+    load_transfer_lag_s: float = 0.05
+    #: Share of the lateral load transfer taken by the front axle; None: static front axle share.
+    front_lateral_transfer_share: float | None = None
+    #: Lower bound of the speed that divides the slip ratio [m/s] (raised further for stability).
+    min_longitudinal_slip_speed_mps: float = 1.0
+    #: Lower bound of the speed that divides the slip angle [m/s] (raised further for stability).
+    min_lateral_slip_speed_mps: float = 0.5
+    #: Below this wheel speed braking torque and rolling resistance fade out linearly [rad/s].
+    standstill_wheel_speed_radps: float = 1.0
+
+
+PARAM_DOCS: dict[str, tuple[str, float, float]] = {
+    "integration_rate_hz": ("Internal fixed-step RK4 rate of the plant [Hz]", 500.0, 20000.0),
+    "load_transfer_lag_s": ("Lag of the accelerations that set the load transfer [s]", 0.001, 1.0),
+    "min_longitudinal_slip_speed_mps": ("Lower bound of the slip-ratio denominator [m/s]", 0.01, 10.0),
+    "min_lateral_slip_speed_mps": ("Lower bound of the slip-angle denominator [m/s]", 0.01, 10.0),
+    "standstill_wheel_speed_radps": ("Wheel speed below which braking fades out [rad/s]", 0.01, 10.0),
+}
+
+
+@dataclass(frozen=True)
+class PlantOutputs:
+    """Quantities derived from one plant state (what the sensors see)."""
+
+    #: Body-frame accelerations a_x = dv_x/dt - r v_y, a_y = dv_y/dt + r v_x [m/s^2].
+    longitudinal_acceleration_mps2: float
+    lateral_acceleration_mps2: float
+    normal_load_n: np.ndarray
+    longitudinal_slip: np.ndarray
+    slip_angle_rad: np.ndarray
+    longitudinal_force_n: np.ndarray
+    lateral_force_n: np.ndarray
+    delivered_torque_nm: np.ndarray
+
+
+@dataclass
+class CommandLimits:
+    """Which wheels' last command was clipped (the plant clips, it does not reject)."""
+
+    steering_clipped: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS, dtype=bool))
+    torque_clipped: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS, dtype=bool))
+
+
+# =====================================================================================================
+# compiled core
+# =====================================================================================================
+
+
+@njit(cache=True)
+def _wheel_quantities(
+    state: np.ndarray, mu: float, p: np.ndarray, wheels: np.ndarray, tyre: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Loads, slips, tyre forces (wheel and body frame), delivered torque, rolling moment."""
+    vx = state[VX]
+    vy = state[VY]
+    yaw_rate = state[YAW_RATE]
+    omega = state[8:12]
+    steer = state[12:16]
+    torque_state = state[16:20]
+
+    # Quasi-static load transfer from the lagged body accelerations.
+    longitudinal = p[P_MASS] * state[AX_LAGGED] * p[P_CG_HEIGHT] / p[P_WHEELBASE]
+    lateral = p[P_MASS] * state[AY_LAGGED] * p[P_CG_HEIGHT] / p[P_TRACK]
+    normal_load = np.maximum(
+        wheels[W_STATIC_LOAD] + longitudinal * wheels[W_LONG_TRANSFER] + lateral * wheels[W_LAT_TRANSFER], 0.0
+    )
+
+    # Wheel-centre velocity in the body frame, then in the wheel frame.
+    vx_body = vx - yaw_rate * wheels[W_Y]
+    vy_body = vy + yaw_rate * wheels[W_X]
+    cos_s = np.cos(steer)
+    sin_s = np.sin(steer)
+    vx_wheel = vx_body * cos_s + vy_body * sin_s
+    vy_wheel = -vx_body * sin_s + vy_body * cos_s
+
+    speed = np.abs(vx_wheel)
+    slip_ratio = (omega * p[P_WHEEL_RADIUS] - vx_wheel) / np.maximum(speed, p[P_FLOOR_LONG])
+    slip_angle = -np.arctan(vy_wheel / np.maximum(speed, p[P_FLOOR_LAT]))
+
+    fx_wheel, fy_wheel = tyre_forces(normal_load, slip_ratio, slip_angle, mu, tyre)
+    fx_body = fx_wheel * cos_s - fy_wheel * sin_s
+    fy_body = fx_wheel * sin_s + fy_wheel * cos_s
+
+    # Motor: power limit on the lagged torque; braking fades out at standstill (never reverses).
+    available = np.minimum(p[P_TORQUE_LIMIT], p[P_POWER_LIMIT] / np.maximum(np.abs(omega), 1e-6))
+    delivered = np.minimum(np.maximum(torque_state, -available), available)
+    rolling_direction = np.minimum(np.maximum(omega * (1.0 / p[P_STANDSTILL_OMEGA]), -1.0), 1.0)
+    delivered = np.where(delivered < 0.0, delivered * np.maximum(rolling_direction, 0.0), delivered)
+    rolling_moment = (p[P_ROLLING] * p[P_WHEEL_RADIUS]) * normal_load * rolling_direction
+    return (
+        normal_load, slip_ratio, slip_angle, fx_wheel, fy_wheel, fx_body, fy_body, delivered,
+        rolling_moment,
+    )
+
+
+@njit(cache=True)
+def _body_accelerations(
+    state: np.ndarray, fx_body: np.ndarray, fy_body: np.ndarray, p: np.ndarray
+) -> tuple[float, float]:
+    """a_x, a_y (body frame, from the force sums incl. aerodynamic drag)."""
+    drag = p[P_DRAG] * state[VX] * abs(state[VX])
+    ax = (np.sum(fx_body) - drag) / p[P_MASS]
+    ay = np.sum(fy_body) / p[P_MASS]
+    return ax, ay
+
+
+@njit(cache=True)
+def _derivative(
+    state: np.ndarray,
+    steer_cmd: np.ndarray,
+    torque_cmd: np.ndarray,
+    mu: float,
+    p: np.ndarray,
+    wheels: np.ndarray,
+    tyre: np.ndarray,
+) -> np.ndarray:
+    """d state / dt (the equations of the module docstring)."""
+    (
+        _load, _kappa, _alpha, fx_wheel, _fy_wheel, fx_body, fy_body, delivered, rolling_moment,
+    ) = _wheel_quantities(state, mu, p, wheels, tyre)
+    ax, ay = _body_accelerations(state, fx_body, fy_body, p)
+    yaw_moment = np.sum(wheels[W_X] * fy_body - wheels[W_Y] * fx_body)
+
+    vx = state[VX]
+    vy = state[VY]
+    yaw_rate = state[YAW_RATE]
+    cos_yaw = math.cos(state[YAW])
+    sin_yaw = math.sin(state[YAW])
+
+    d = np.empty(N_STATES)
+    d[X] = vx * cos_yaw - vy * sin_yaw
+    d[Y] = vx * sin_yaw + vy * cos_yaw
+    d[YAW] = yaw_rate
+    d[VX] = ax + yaw_rate * vy
+    d[VY] = ay - yaw_rate * vx
+    d[YAW_RATE] = yaw_moment / p[P_IZ]
+    d[AX_LAGGED] = (ax - state[AX_LAGGED]) / p[P_LOAD_LAG]
+    d[AY_LAGGED] = (ay - state[AY_LAGGED]) / p[P_LOAD_LAG]
+    d[8:12] = (delivered - p[P_WHEEL_RADIUS] * fx_wheel - rolling_moment) / p[P_WHEEL_INERTIA]
+    rate = p[P_STEER_RATE]
+    d[12:16] = np.minimum(np.maximum((steer_cmd - state[12:16]) / p[P_STEER_TAU], -rate), rate)
+    d[16:20] = (torque_cmd - state[16:20]) / p[P_MOTOR_TAU]
+    return d
+
+
+@njit(cache=True)
+def _integrate_rk4(
+    state: np.ndarray,
+    steer_cmd: np.ndarray,
+    torque_cmd: np.ndarray,
+    mu: float,
+    p: np.ndarray,
+    wheels: np.ndarray,
+    tyre: np.ndarray,
+    dt: float,
+    history: np.ndarray,
+) -> np.ndarray:
+    """Advance ``history.shape[0]`` RK4 steps; row i of ``history`` receives the state after step i."""
+    x = state.copy()
+    for i in range(history.shape[0]):
+        k1 = _derivative(x, steer_cmd, torque_cmd, mu, p, wheels, tyre)
+        k2 = _derivative(x + 0.5 * dt * k1, steer_cmd, torque_cmd, mu, p, wheels, tyre)
+        k3 = _derivative(x + 0.5 * dt * k2, steer_cmd, torque_cmd, mu, p, wheels, tyre)
+        k4 = _derivative(x + dt * k3, steer_cmd, torque_cmd, mu, p, wheels, tyre)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        history[i, :] = x
+    return x
+
+
+# =====================================================================================================
+# Python interface
+# =====================================================================================================
+
+
+def effective_slip_speed_floors(vehicle: VehicleParams, config: PlantConfig) -> tuple[float, float, float]:
+    """Slip-ratio floor, slip-angle floor [m/s] and standstill wheel speed [rad/s] actually used.
+
+    Each is the configured value or, if larger, the value at which the stiffest linearised mode it
+    controls satisfies |lambda| dt <= RK4_STABILITY_MARGIN. The stiffest load is taken as half the
+    vehicle's weight on one tyre (conservative).
+    """
+    c = vehicle.chassis
+    dt = 1.0 / config.integration_rate_hz
+    heavy_load = 0.5 * c.mass_kg * GRAVITY_MPS2
+    tyre = pack_tyre_coefficients(vehicle.tyre)
+    peak = float(peak_force_n(np.array([heavy_load]), config.road_adhesion_mu, tyre)[0])
+    slip_stiffness = (
+        vehicle.tyre.longitudinal_stiffness_factor * vehicle.tyre.longitudinal_shape_factor * peak
+    )
+    # Relative slip speed mode of wheel against a quarter of the car: K (r^2/J + 1/(m/4)) / v.
+    wheel_mode_x_speed = slip_stiffness * (c.wheel_radius_m**2 / c.wheel_inertia_kgm2 + 4.0 / c.mass_kg)
+    longitudinal = max(config.min_longitudinal_slip_speed_mps, wheel_mode_x_speed * dt / RK4_STABILITY_MARGIN)
+    cornering = 4.0 * tyre_cornering_stiffness_npr(vehicle.tyre, heavy_load)
+    lever = max(c.cg_to_front_axle_m, c.cg_to_rear_axle_m)
+    lateral_mode_x_speed = cornering * (1.0 / c.mass_kg + lever**2 / c.yaw_inertia_kgm2)
+    lateral = max(config.min_lateral_slip_speed_mps, lateral_mode_x_speed * dt / RK4_STABILITY_MARGIN)
+    brake_mode = vehicle.drive_motor.torque_limit_nm / c.wheel_inertia_kgm2
+    standstill = max(config.standstill_wheel_speed_radps, brake_mode * dt / RK4_STABILITY_MARGIN)
+    return longitudinal, lateral, standstill
+
+
+def _check_config(config: PlantConfig) -> None:
+    for name, (_desc, lo, hi) in PARAM_DOCS.items():
+        value = getattr(config, name)
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"PlantConfig.{name} must be within [{lo}, {hi}], got {value}")
+    if not (math.isfinite(config.road_adhesion_mu) and 0.0 < config.road_adhesion_mu <= 1.5):
+        raise ValueError(
+            f"PlantConfig.road_adhesion_mu must be within (0, 1.5], got {config.road_adhesion_mu}"
+        )
+    share = config.front_lateral_transfer_share
+    if share is not None and not (0.0 <= share <= 1.0):
+        raise ValueError(f"PlantConfig.front_lateral_transfer_share must be within [0, 1], got {share}")
+
+
+def pack_plant_parameters(vehicle: VehicleParams, config: PlantConfig) -> np.ndarray:
+    """The parameter vector of the compiled derivative."""
+    c = vehicle.chassis
+    floor_long, floor_lat, standstill = effective_slip_speed_floors(vehicle, config)
+    p = np.empty(N_PARAMS)
+    p[P_MASS] = c.mass_kg
+    p[P_IZ] = c.yaw_inertia_kgm2
+    p[P_CG_HEIGHT] = c.cg_height_m
+    p[P_WHEEL_RADIUS] = c.wheel_radius_m
+    p[P_WHEEL_INERTIA] = c.wheel_inertia_kgm2
+    p[P_DRAG] = 0.5 * c.air_density_kgpm3 * c.drag_area_m2
+    p[P_ROLLING] = c.rolling_resistance_coeff
+    p[P_WHEELBASE] = vehicle.wheelbase_m
+    p[P_TRACK] = c.track_width_m
+    p[P_LF] = c.cg_to_front_axle_m
+    p[P_LR] = c.cg_to_rear_axle_m
+    p[P_STEER_RATE] = vehicle.steering_actuator.rate_limit_radps
+    p[P_STEER_TAU] = vehicle.steering_actuator.time_constant_s
+    p[P_TORQUE_LIMIT] = vehicle.drive_motor.torque_limit_nm
+    p[P_POWER_LIMIT] = vehicle.drive_motor.power_limit_w
+    p[P_MOTOR_TAU] = vehicle.drive_motor.time_constant_s
+    p[P_FLOOR_LONG] = floor_long
+    p[P_FLOOR_LAT] = floor_lat
+    p[P_STANDSTILL_OMEGA] = standstill
+    p[P_LOAD_LAG] = config.load_transfer_lag_s
+    p[P_GRAVITY] = GRAVITY_MPS2
+    return p
+
+
+def wheel_constants(vehicle: VehicleParams, config: PlantConfig) -> np.ndarray:
+    """Rows W_*: wheel position, static load, and the load change per unit of the longitudinal
+    (``m a_x h / L``) and lateral (``m a_y h / t``) transfer; columns FL, FR, RL, RR."""
+    c = vehicle.chassis
+    share = config.front_lateral_transfer_share
+    if share is None:
+        share = c.cg_to_rear_axle_m / vehicle.wheelbase_m
+    front_static, rear_static = vehicle.static_axle_loads_n()
+    wheels = np.empty((5, N_WHEELS))
+    wheels[W_X] = [xy[0] for xy in vehicle.wheel_positions_m()]
+    wheels[W_Y] = [xy[1] for xy in vehicle.wheel_positions_m()]
+    wheels[W_STATIC_LOAD] = 0.5 * np.array([front_static, front_static, rear_static, rear_static])
+    # Accelerating (a_x > 0) loads the rear axle; turning left (a_y > 0) loads the right wheels.
+    wheels[W_LONG_TRANSFER] = [-0.5, -0.5, 0.5, 0.5]
+    wheels[W_LAT_TRANSFER] = [-share, share, -(1.0 - share), 1.0 - share]
+    return wheels
+
+
+class VehiclePlant:
+    """The 4WIS/4WID vehicle: hold wheel commands, integrate, report the state and its outputs."""
+
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: PlantConfig | None = None,
+        start: Pose2D | None = None,
+        initial_speed_mps: float = 0.0,
+    ) -> None:
+        self.vehicle = vehicle
+        self.config = config or PlantConfig()
+        _check_config(self.config)
+        if not math.isfinite(initial_speed_mps) or initial_speed_mps < 0.0:
+            raise ValueError(
+                f"initial_speed_mps must be finite and >= 0 (no reverse), got {initial_speed_mps}"
+            )
+        self.dt_s = 1.0 / self.config.integration_rate_hz
+        self.mu = float(self.config.road_adhesion_mu)
+        self._params = pack_plant_parameters(vehicle, self.config)
+        self._tyre = pack_tyre_coefficients(vehicle.tyre)
+        self._wheels = wheel_constants(vehicle, self.config)
+        self.steering_limit_rad = vehicle.steering_actuator.angle_limit_rad
+        self.torque_limit_nm = vehicle.drive_motor.torque_limit_nm
+        self.last_limits = CommandLimits()
+        self.steps = 0
+
+        pose = start or Pose2D(0.0, 0.0, 0.0)
+        state = np.zeros(N_STATES)
+        state[X], state[Y], state[YAW] = pose.x_m, pose.y_m, pose.yaw_rad
+        state[VX] = initial_speed_mps
+        state[OMEGA] = initial_speed_mps / vehicle.chassis.wheel_radius_m
+        self._state = state
+
+    # -- state ------------------------------------------------------------------------------------
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the 20-element state vector (layout: module constants)."""
+        return self._state.copy()
+
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.dt_s
+
+    @property
+    def slip_speed_floors(self) -> tuple[float, float, float]:
+        """The floors actually used (see :func:`effective_slip_speed_floors`)."""
+        return (
+            float(self._params[P_FLOOR_LONG]),
+            float(self._params[P_FLOOR_LAT]),
+            float(self._params[P_STANDSTILL_OMEGA]),
+        )
+
+    def steps_for(self, duration_s: float) -> int:
+        """Number of integration steps in ``duration_s``; it must be a whole multiple of the step."""
+        steps = round(duration_s / self.dt_s)
+        if steps < 1 or abs(steps * self.dt_s - duration_s) > 1e-9 * max(1.0, duration_s):
+            raise ValueError(
+                f"duration {duration_s} s is not a positive whole multiple of the integration step "
+                f"{self.dt_s} s (integration_rate_hz {self.config.integration_rate_hz})"
+            )
+        return steps
+
+    # -- stepping -----------------------------------------------------------------------------------
+    def advance(
+        self, steering_cmd_rad: np.ndarray, torque_cmd_nm: np.ndarray, duration_s: float
+    ) -> np.ndarray:
+        """Hold the commands for ``duration_s`` and integrate; returns the states after every step.
+
+        Commands beyond the actuators' angle and torque limits are clipped to them (recorded in
+        :attr:`last_limits`); the caller rejects non-finite values before this.
+        """
+        steer = np.asarray(steering_cmd_rad, dtype=float).reshape(N_WHEELS)
+        torque = np.asarray(torque_cmd_nm, dtype=float).reshape(N_WHEELS)
+        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(torque))):
+            raise ValueError("wheel commands must be finite")
+        steer_clipped = np.clip(steer, -self.steering_limit_rad, self.steering_limit_rad)
+        torque_clipped = np.clip(torque, -self.torque_limit_nm, self.torque_limit_nm)
+        self.last_limits = CommandLimits(steer_clipped != steer, torque_clipped != torque)
+        history = np.empty((self.steps_for(duration_s), N_STATES))
+        self._state = _integrate_rk4(
+            self._state, steer_clipped, torque_clipped, self.mu, self._params, self._wheels,
+            self._tyre, self.dt_s, history,
+        )
+        self.steps += history.shape[0]
+        return history
+
+    # -- outputs ------------------------------------------------------------------------------------
+    def outputs(self, state: np.ndarray | None = None) -> PlantOutputs:
+        """Accelerations and per-wheel tyre quantities of ``state`` (default: the current state)."""
+        x = self._state if state is None else np.ascontiguousarray(state, dtype=float)
+        load, kappa, alpha, fx_w, fy_w, fx_b, fy_b, delivered, _rolling = _wheel_quantities(
+            x, self.mu, self._params, self._wheels, self._tyre
+        )
+        ax, ay = _body_accelerations(x, fx_b, fy_b, self._params)
+        return PlantOutputs(float(ax), float(ay), load, kappa, alpha, fx_w, fy_w, delivered)

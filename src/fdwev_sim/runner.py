@@ -1,0 +1,201 @@
+"""The simulation without ROS: plant + sensing delay + collision + run state + lockstep stepping.
+
+The sim node only adapts this class to topics. One step of the lockstep protocol
+(``docs/ARCHITECTURE.md``): the runner offers the measurement stamped ``stamp_ns``; the answer is
+a wheel command carrying the same stamp; :meth:`SimulationRunner.offer_command` validates it,
+holds it (or the last valid one) for one control period, advances the plant, checks the
+footprint against the obstacles at every integration step, and updates the run state.
+Wall-clock matters (re-send, timeouts, pacing) stay in the node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from fdwev_common.footprint import VehicleFootprint
+from fdwev_common.scenario import Scenario
+from fdwev_common.vehicle_params import VehicleParams
+from fdwev_sim.collision import CollisionMonitor
+from fdwev_sim.plant import N_WHEELS, WHEEL_NAMES, YAW, PlantConfig, VehiclePlant, X, Y
+from fdwev_sim.sensing import SensorModel, SensorNoiseConfig, VehicleMeasurement
+
+NS_PER_S = 1_000_000_000
+#: Commands may exceed the actuator limits by this relative amount (float round-off) [-].
+LIMIT_TOLERANCE = 1e-9
+
+
+class RunState(str, Enum):
+    WAITING = "waiting"
+    RUNNING = "running"
+    GOAL_REACHED = "goal_reached"
+    COLLISION = "collision"
+    TIMEOUT = "timeout"
+
+    @property
+    def finished(self) -> bool:
+        return self not in (RunState.WAITING, RunState.RUNNING)
+
+
+class CommandOutcome(str, Enum):
+    ADVANCED = "advanced"  # valid command of the current stamp: applied, plant advanced
+    REJECTED = "rejected"  # current stamp but invalid values: last valid command held, advanced
+    STALE = "stale"  # stamp is not the current step's (duplicate or late): ignored
+    FINISHED = "finished"  # the run is over: ignored
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of a run that are not vehicle or scenario data (the node's parameters)."""
+
+    control_period_s: float = 0.02
+    #: The paper's T_delay (section 4.1).
+    sensing_delay_s: float = 0.065
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    noise: SensorNoiseConfig = field(default_factory=SensorNoiseConfig)
+
+
+@dataclass(frozen=True)
+class WheelCommandValues:
+    steering_angle_rad: np.ndarray
+    torque_nm: np.ndarray
+
+
+def check_wheel_command(
+    steering_angle_rad: np.ndarray, torque_nm: np.ndarray, steering_limit_rad: float, torque_limit_nm: float
+) -> str | None:
+    """The reason a wheel command is invalid (naming the field and wheel), or None."""
+    for name, values, limit, unit in (
+        ("steering_angle_rad", steering_angle_rad, steering_limit_rad, "rad (steering angle limit)"),
+        ("torque_nm", torque_nm, torque_limit_nm, "N m (motor torque limit)"),
+    ):
+        if len(values) != N_WHEELS:
+            return f"{name} has {len(values)} entries, expected {N_WHEELS}"
+        for i, value in enumerate(values):
+            if not math.isfinite(value):
+                return f"{name}[{i}] ({WHEEL_NAMES[i]}) is {value}"
+            if abs(value) > limit * (1.0 + LIMIT_TOLERANCE):
+                return f"{name}[{i}] ({WHEEL_NAMES[i]}) = {value} is outside +-{limit} {unit}"
+    return None
+
+
+class SimulationRunner:
+    """One scenario run of the plant, stepped one control period at a time."""
+
+    def __init__(self, vehicle: VehicleParams, scenario: Scenario, config: SimConfig | None = None) -> None:
+        base = config or SimConfig()
+        plant_config = base.plant
+        if plant_config.road_adhesion_mu != scenario.road_adhesion_mu:
+            plant_config = dataclasses.replace(plant_config, road_adhesion_mu=scenario.road_adhesion_mu)
+        self.config = dataclasses.replace(base, plant=plant_config)
+        self.vehicle = vehicle
+        self.scenario = scenario
+        if not (math.isfinite(self.config.control_period_s) and self.config.control_period_s > 0.0):
+            raise ValueError(f"control_period_s must be > 0, got {self.config.control_period_s}")
+        self.plant = VehiclePlant(vehicle, plant_config, scenario.start, scenario.initial_speed_mps)
+        self.period_steps = self.plant.steps_for(self.config.control_period_s)
+        self.period_ns = round(self.config.control_period_s * NS_PER_S)
+        self.sensors = SensorModel(self.plant, self.config.sensing_delay_s, self.config.noise)
+        self.collisions = CollisionMonitor(VehicleFootprint.from_vehicle(vehicle), scenario.obstacles)
+        self.step_index = 0
+        self.command_timeouts = 0
+        self.rejected_commands = 0
+        self.last_rejection: str | None = None
+        self.held = WheelCommandValues(np.zeros(N_WHEELS), np.zeros(N_WHEELS))
+        self.run_state = RunState.WAITING
+        self._measurement: VehicleMeasurement | None = None
+        if self.collisions.check(self.plant.state[[X, Y, YAW]][None, :]):
+            self.run_state = RunState.COLLISION
+
+    # -- the current step -------------------------------------------------------------------------
+    @property
+    def stamp_ns(self) -> int:
+        """Stamp of the current step: k * control period, in integer nanoseconds (exact matching)."""
+        return self.step_index * self.period_ns
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.stamp_ns / NS_PER_S
+
+    def measurement(self) -> VehicleMeasurement:
+        """The sensor sample of the current step (computed once per step: re-sends are identical)."""
+        if self._measurement is None:
+            self._measurement = self.sensors.measure()
+        return self._measurement
+
+    # -- lockstep ----------------------------------------------------------------------------------
+    def offer_command(
+        self, stamp_ns: int, steering_angle_rad: np.ndarray, torque_nm: np.ndarray
+    ) -> CommandOutcome:
+        """Apply the wheel command answering the current step, if its stamp matches."""
+        if self.run_state.finished:
+            return CommandOutcome.FINISHED
+        if stamp_ns != self.stamp_ns:
+            return CommandOutcome.STALE
+        steer = np.asarray(steering_angle_rad, dtype=float).ravel()
+        torque = np.asarray(torque_nm, dtype=float).ravel()
+        reason = check_wheel_command(
+            steer, torque, self.plant.steering_limit_rad, self.plant.torque_limit_nm
+        )
+        if reason is None:
+            self.held = WheelCommandValues(steer.copy(), torque.copy())
+            outcome = CommandOutcome.ADVANCED
+        else:
+            self.rejected_commands += 1
+            self.last_rejection = reason
+            outcome = CommandOutcome.REJECTED
+        self._advance()
+        return outcome
+
+    def advance_on_timeout(self) -> None:
+        """The command of the current step did not come in time: count it, hold the last one."""
+        if self.run_state.finished:
+            return
+        self.command_timeouts += 1
+        self._advance()
+
+    def advance_held(self) -> None:
+        """Advance one period with the held command (realtime mode: the wall clock paces)."""
+        if not self.run_state.finished:
+            self._advance()
+
+    def _advance(self) -> None:
+        if self.run_state is RunState.WAITING:
+            self.run_state = RunState.RUNNING
+        history = self.plant.advance(
+            self.held.steering_angle_rad, self.held.torque_nm, self.config.control_period_s
+        )
+        self.sensors.record(history)
+        self.step_index += 1
+        self._measurement = None
+        touched = self.collisions.check(history[:, [X, Y, YAW]])
+        state = history[-1]
+        goal = self.scenario.goal
+        if touched:
+            self.run_state = RunState.COLLISION
+        elif math.hypot(state[X] - goal.x_m, state[Y] - goal.y_m) <= self.scenario.goal_tolerance_m:
+            self.run_state = RunState.GOAL_REACHED
+        elif self.sim_time_s >= self.scenario.time_limit_s - 1e-12:
+            self.run_state = RunState.TIMEOUT
+
+    # -- reporting -----------------------------------------------------------------------------------
+    def diagnostic_values(self) -> dict[str, str]:
+        """Key-values of the ``fdwev_sim: run`` status (the node adds the real-time factor)."""
+        state = self.plant.state
+        goal = self.scenario.goal
+        return {
+            "run_state": self.run_state.value,
+            "sim_time_s": f"{self.sim_time_s:.3f}",
+            "steps": str(self.step_index),
+            "command_timeouts": str(self.command_timeouts),
+            "rejected_commands": str(self.rejected_commands),
+            "min_clearance_m": f"{self.collisions.min_clearance_m:.3f}",
+            "contacts": str(self.collisions.contacts),
+            "contact_obstacles": ",".join(self.collisions.contacted_ids),
+            "distance_to_goal_m": f"{math.hypot(state[X] - goal.x_m, state[Y] - goal.y_m):.3f}",
+            "scenario": self.scenario.name,
+        }
