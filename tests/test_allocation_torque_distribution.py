@@ -58,7 +58,7 @@ def test_a_wheel_at_its_limit_passes_the_rest_to_the_others() -> None:
 
 def test_allocator_meets_a_moderate_demand_exactly() -> None:
     allocator = ChassisAllocator(VEHICLE)
-    out = allocator.step(ChassisCommand(0.0, 0.05, 0.02, 11.0, 0.8), measurement(10.0))
+    out = allocator.step(ChassisCommand(0.0, 0.05, 0.02, 10.5, 0.8), measurement(10.0))
     torques = np.array(out.torque_nm)
     angles = np.array(out.steering_angle_rad)
     assert out.active_limits == ()
@@ -69,7 +69,7 @@ def test_allocator_meets_a_moderate_demand_exactly() -> None:
     resist = 0.5 * chassis.air_density_kgpm3 * chassis.drag_area_m2 * 100.0 + (
         chassis.rolling_resistance_coeff * chassis.mass_kg * GRAVITY_MPS2
     )
-    expected = m_eff * (0.8 + ChassisConfig().speed_kp_1ps * 1.0) + resist
+    expected = m_eff * (0.8 + ChassisConfig().speed_kp_1ps * 0.5) + resist
     assert out.demanded_force_n == pytest.approx(expected, rel=1e-12)
 
 
@@ -126,7 +126,7 @@ def test_integrator_does_not_wind_up_while_the_force_is_limited() -> None:
     assert allocator.speed.integral_mps2 == 0.0
     free = ChassisAllocator(VEHICLE)
     for k in range(1000):
-        free.step(ChassisCommand(0.02 * k, 0.0, 0.0, 5.5, 0.0), measurement(5.0))
+        free.step(ChassisCommand(0.02 * k, 0.0, 0.0, 5.3, 0.0), measurement(5.0))
     assert free.speed.integral_mps2 == pytest.approx(ChassisConfig().speed_integral_limit_mps2)
 
 

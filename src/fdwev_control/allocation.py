@@ -93,11 +93,14 @@ class ChassisConfig:
     four_wheel_ratio_min: float = -1.0
     #: Most in-phase ratio (zero-slip tends to l_f C_f / (l_r C_r) = 0.74 at high speed).
     four_wheel_ratio_max: float = 0.5
-    #: Speed-loop proportional gain: feedback acceleration per speed error [1/s].
-    speed_kp_1ps: float = 2.0
+    #: Speed-loop proportional gain: feedback acceleration per speed error [1/s]. With the 0.065 s
+    #: sensing delay, the 0.02 s motor lag and the 0.02 s period it costs about 17 deg of phase at
+    #: the 3 rad/s crossover.
+    speed_kp_1ps: float = 3.0
     #: Speed-loop integral gain [1/s^2]; small, since the feed-forward carries the known forces and
-    #: the integrator only removes model error. Poles of the linear loop: -0.11 and -1.89 1/s.
-    speed_ki_1ps2: float = 0.2
+    #: the integrator only removes model error. Linear loop: real poles -0.18 and -2.82 1/s (no
+    #: oscillation), zero -0.17 1/s; on the plant a 3 m/s step overshoots by about 0.035 m/s.
+    speed_ki_1ps2: float = 0.5
     #: Bound on the integrator's contribution [m/s^2].
     speed_integral_limit_mps2: float = 1.5
     #: Bound on the feedback acceleration (P + I) [m/s^2]; the reference acceleration is added on
