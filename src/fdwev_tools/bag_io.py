@@ -1,0 +1,400 @@
+"""rosbag2 bags in MCAP storage that survive an abrupt end of the recording process.
+
+A bag written in one MCAP file is only readable once its summary, footer and ``metadata.yaml``
+are written, i.e. after a clean close: a SIGKILL (or a crash, or a power cut) would leave an
+unreadable bag. :class:`SplitBagWriter` therefore writes the bag as a sequence of *splits*
+(rosbag2's own layout for ``--max-bag-duration``: several ``<bag>_<i>.mcap`` files listed in one
+``metadata.yaml``):
+
+- the open split is written inside a staging folder ``<bag>/<bag>_<i>/`` and moved into the bag
+  folder only once it is closed (complete summary and footer);
+- ``metadata.yaml`` is written when the bag is opened (an empty, readable bag) and rewritten
+  atomically (temporary file + rename) after every closed split, listing the closed splits only.
+
+So at any instant the bag folder holds a readable bag of everything up to the last closed split;
+an abrupt end loses at most the open split (``split_period_s`` of wall time, see the recorder),
+and a clean close (Ctrl-C, SIGTERM, end of run) loses nothing. A leftover staging folder is the
+sign of an abrupt end; readers ignore it.
+
+The MCAP encoding itself is rosbags' (``McapWriter``, chunked and indexed, message definitions
+embedded), so every split is a plain rosbag2/MCAP file for rosbags, ``ros2 bag`` and Foxglove.
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from io import StringIO
+from pathlib import Path
+
+from rosbags.interfaces import (
+    Connection,
+    ConnectionExtRosbag2,
+    MessageDefinition,
+    MessageDefinitionFormat,
+    Qos,
+)
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.typesys import get_types_from_msg
+from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML
+
+BAG_VERSION = 9
+COMPRESSIONS = ("none", "zstd")
+
+
+class BagError(RuntimeError):
+    """A bag cannot be created, written or read; the message names the bag and the reason."""
+
+
+@dataclass
+class _Split:
+    """One MCAP file of the bag: open (in its staging folder) or closed (in the bag folder)."""
+
+    index: int
+    name: str
+    storage: McapWriter | None = None
+    message_count: int = 0
+    start_ns: int = 2**63 - 1
+    end_ns: int = 0
+    channels: set[int] = field(default_factory=set)
+    counts: dict[int, int] = field(default_factory=dict)
+
+
+class SplitBagWriter:
+    """A rosbag2 (version 9) MCAP bag written as splits; see the module docstring.
+
+    Usage: ``open()``, ``add_connection()`` per topic, ``write()`` per message, ``rotate()`` to
+    close the current split (the recorder does it every ``split_period_s``), ``close()`` at the end.
+    """
+
+    def __init__(self, path: str | Path, *, compression: str = "none") -> None:
+        self.path = Path(path)
+        if compression not in COMPRESSIONS:
+            raise BagError(f"bag {self.path}: compression must be one of {list(COMPRESSIONS)}, "
+                           f"got {compression!r}")
+        self._compression = CompressionMode.STORAGE if compression == "zstd" else CompressionMode.NONE
+        self.connections: list[Connection] = []
+        self.counts: dict[int, int] = {}
+        self._closed: list[_Split] = []
+        self._split: _Split | None = None
+        self._is_open = False
+
+    # -- life cycle -----------------------------------------------------------------------
+    def open(self) -> None:
+        """Create the bag folder (it must not exist) and an empty, readable ``metadata.yaml``."""
+        if self.path.exists():
+            raise BagError(f"bag {self.path} exists already; the recorder never overwrites a bag: "
+                           "choose a new bag_path or remove the old bag")
+        try:
+            self.path.mkdir(parents=True)
+        except OSError as err:
+            raise BagError(f"cannot create bag folder {self.path}: {err.strerror}") from err
+        self._is_open = True
+        self._write_metadata()
+        self._start_split()
+
+    def add_connection(
+        self, topic: str, msgtype: str, msgdef: str, rihs01: str, offered_qos: list[Qos]
+    ) -> Connection:
+        """Register a topic (one per topic and type); its QoS profiles go to the bag for replay."""
+        self._require_open()
+        for conn in self.connections:
+            if conn.topic == topic and conn.msgtype == msgtype:
+                raise BagError(f"bag {self.path}: topic {topic} [{msgtype}] added twice")
+        fmt = MessageDefinitionFormat.IDL if msgdef.startswith("=" * 80 + "\nIDL: ") else (
+            MessageDefinitionFormat.MSG)
+        conn = Connection(
+            id=len(self.connections) + 1,
+            topic=topic,
+            msgtype=msgtype,
+            msgdef=MessageDefinition(fmt, msgdef),
+            digest=rihs01,
+            msgcount=0,
+            ext=ConnectionExtRosbag2(serialization_format="cdr", offered_qos_profiles=list(offered_qos)),
+            owner=self,
+        )
+        self.connections.append(conn)
+        self.counts[conn.id] = 0
+        return conn
+
+    def write(self, conn: Connection, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Append one serialised (CDR) message with its log time [ns]."""
+        split = self._split
+        if split is None or split.storage is None:
+            raise BagError(f"bag {self.path} is not open for writing")
+        if conn.id not in split.channels:
+            self._add_channel(split, conn)
+        split.storage.write(conn, log_time_ns, data)
+        split.message_count += 1
+        split.counts[conn.id] = split.counts.get(conn.id, 0) + 1
+        split.start_ns = min(split.start_ns, log_time_ns)
+        split.end_ns = max(split.end_ns, log_time_ns)
+        self.counts[conn.id] += 1
+
+    def rotate(self) -> bool:
+        """Close the current split (if it holds messages), publish it in ``metadata.yaml`` and
+        start the next one. Returns whether a split was closed."""
+        self._require_open()
+        if self._split is None or self._split.message_count == 0:
+            return False
+        self._finish_split()
+        self._start_split()
+        return True
+
+    def close(self) -> None:
+        """Close the last split and write the final ``metadata.yaml``. Idempotent."""
+        if not self._is_open:
+            return
+        self._is_open = False
+        self._finish_split()
+
+    @property
+    def is_open(self) -> bool:
+        return self._is_open
+
+    @property
+    def closed_splits(self) -> int:
+        return len(self._closed)
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def topic_counts(self) -> dict[str, int]:
+        """Messages written per topic (including the open split)."""
+        counts: dict[str, int] = {}
+        for conn in self.connections:
+            counts[conn.topic] = counts.get(conn.topic, 0) + self.counts[conn.id]
+        return counts
+
+    # -- internals ------------------------------------------------------------------------
+    def _require_open(self) -> None:
+        if not self._is_open:
+            raise BagError(f"bag {self.path} is not open")
+
+    def _start_split(self) -> None:
+        index = len(self._closed)
+        name = f"{self.path.name}_{index}"
+        staging = self.path / name
+        staging.mkdir()
+        # McapWriter names its file after the folder it is given: <staging>/<name>.mcap.
+        self._split = _Split(index, name, McapWriter(staging, self._compression))
+
+    def _add_channel(self, split: _Split, conn: Connection) -> None:
+        assert split.storage is not None
+        if not any(self.connections[cid - 1].msgtype == conn.msgtype for cid in split.channels):
+            split.storage.add_msgtype(conn)
+        split.storage.add_connection(conn, _qos_text(conn))
+        split.channels.add(conn.id)
+
+    def _finish_split(self) -> None:
+        split, self._split = self._split, None
+        if split is None or split.storage is None:
+            return
+        staging = self.path / split.name
+        if split.message_count == 0:
+            split.storage.abort()
+            shutil.rmtree(staging, ignore_errors=True)
+            self._write_metadata()
+            return
+        split.storage.close(BAG_VERSION, _dump_yaml(self._metadata([*self._closed, split])))
+        split.storage = None
+        os.replace(staging / f"{split.name}.mcap", self.path / f"{split.name}.mcap")
+        staging.rmdir()
+        self._closed.append(split)
+        self._write_metadata()
+
+    def _metadata(self, splits: list[_Split]) -> dict:
+        """rosbag2 ``metadata.yaml`` content (version 9) for the given (closed) splits."""
+        start = min((s.start_ns for s in splits), default=0)
+        end = max((s.end_ns for s in splits), default=0)
+        per_conn: dict[int, int] = {}
+        for split in splits:
+            for cid, n in split.counts.items():
+                per_conn[cid] = per_conn.get(cid, 0) + n
+        return {
+            "version": BAG_VERSION,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [f"{s.name}.mcap" for s in splits],
+            "duration": {"nanoseconds": max(0, end - start)},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(s.message_count for s in splits),
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": conn.topic,
+                        "type": conn.msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": dump_qos_v9(_offered(conn)),
+                        "type_description_hash": conn.digest,
+                    },
+                    "message_count": per_conn[conn.id],
+                }
+                for conn in self.connections
+                if conn.id in per_conn
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [
+                {
+                    "path": f"{s.name}.mcap",
+                    "starting_time": {"nanoseconds_since_epoch": s.start_ns},
+                    "duration": {"nanoseconds": max(0, s.end_ns - s.start_ns)},
+                    "message_count": s.message_count,
+                }
+                for s in splits
+            ],
+            "custom_data": None,
+            "ros_distro": "rosbags",
+        }
+
+    def _write_metadata(self) -> None:
+        """Atomically replace ``metadata.yaml`` by one listing the closed splits."""
+        text = _dump_yaml({"rosbag2_bagfile_information": self._metadata(self._closed)})
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(text + "\n", encoding="utf-8")
+        os.replace(tmp, self.path / "metadata.yaml")
+
+
+def _offered(conn: Connection) -> list[Qos]:
+    ext = conn.ext
+    assert isinstance(ext, ConnectionExtRosbag2)
+    return list(ext.offered_qos_profiles)
+
+
+def _qos_text(conn: Connection) -> str:
+    """The channel metadata string rosbag2 stores with each MCAP channel (YAML list)."""
+    return _dump_yaml(dump_qos_v9(_offered(conn)))
+
+
+def _dump_yaml(data: object) -> str:
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    stream = StringIO()
+    yaml.dump(data, stream)
+    return stream.getvalue().strip()
+
+
+# -- message definitions ------------------------------------------------------------------
+class TypeCatalogue:
+    """Message definitions for bag connections: fdwev_msgs and the ROS 2 Jazzy standard types,
+    plus any other type whose ``.msg`` file is installed under ``<prefix>/share/<pkg>/msg/``."""
+
+    def __init__(self, typestore: Typestore | None = None) -> None:
+        self.typestore = typestore if typestore is not None else _fresh_typestore()
+        self._unknown: dict[str, str] = {}
+
+    def definition(self, msgtype: str) -> tuple[str, str]:
+        """(message definition text, RIHS01 hash) of ``pkg/msg/Name``; LookupError names why not."""
+        if msgtype in self._unknown:
+            raise LookupError(self._unknown[msgtype])
+        if msgtype not in self.typestore.fielddefs:
+            try:
+                self._register_from_share(msgtype)
+            except (LookupError, ValueError) as err:
+                self._unknown[msgtype] = str(err)
+                raise LookupError(str(err)) from err
+        try:
+            msgdef, _ = self.typestore.generate_msgdef(msgtype, ros_version=2)
+            return msgdef, self.typestore.hash_rihs01(msgtype)
+        except Exception as err:  # rosbags raises its own errors for dangling field types
+            self._unknown[msgtype] = f"{msgtype}: cannot build its definition: {err}"
+            raise LookupError(self._unknown[msgtype]) from err
+
+    def _register_from_share(self, msgtype: str, depth: int = 0) -> None:
+        """Register ``msgtype`` (and, recursively, its unknown field types) from installed .msg files."""
+        parts = msgtype.split("/")
+        if len(parts) != 3 or parts[1] != "msg":
+            raise LookupError(f"{msgtype}: not a message type name (pkg/msg/Name)")
+        pkg, _, name = parts
+        candidates = [Path(p) / "share" / pkg / "msg" / f"{name}.msg" for p in _prefixes()]
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            raise LookupError(f"{msgtype}: no definition known and no {pkg}/msg/{name}.msg installed")
+        types = get_types_from_msg(found.read_text(encoding="utf-8"), msgtype)
+        self.typestore.register(types)
+        if depth > 8:
+            return
+        for _kind, fields in types.values():
+            for _fname, fdesc in fields:
+                for sub in _nested_type_names(fdesc):
+                    if sub not in self.typestore.fielddefs:
+                        self._register_from_share(sub, depth + 1)
+
+
+def _fresh_typestore() -> Typestore:
+    """A private copy of the fdwev typestore (so that registering more types touches no one else)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from fdwev_msgs_py.bag_types import fdwev_message_definitions
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict = {}
+    for name, text in fdwev_message_definitions().items():
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
+
+
+def _nested_type_names(fdesc: object) -> list[str]:
+    """Type names referenced by a rosbags field description (nested, arrays, sequences)."""
+    names: list[str] = []
+    if isinstance(fdesc, tuple):
+        for item in fdesc:
+            if isinstance(item, str) and item.count("/") == 2:
+                names.append(item)
+            else:
+                names.extend(_nested_type_names(item))
+    return names
+
+
+def _prefixes() -> list[str]:
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return [*prefixes, sys.prefix]
+
+
+# -- reading ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BagTopic:
+    """One topic of a bag: name, type, message count and the QoS profiles it was offered with."""
+
+    topic: str
+    msgtype: str
+    message_count: int
+    offered_qos: tuple[Qos, ...]
+
+
+def bag_topics(path: str | Path) -> list[BagTopic]:
+    """The topics of a bag (folder with metadata.yaml), in the bag's order."""
+    with open_bag(path) as reader:
+        return [
+            BagTopic(c.topic, c.msgtype, c.msgcount, tuple(_offered(c))) for c in reader.connections
+        ]
+
+
+@contextmanager
+def open_bag(path: str | Path) -> Iterator[Reader]:
+    """An open rosbags Reader on a bag folder; BagError with the reason when it cannot be read."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f"{path}: not a bag folder")
+    if not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: no metadata.yaml (not a rosbag2 bag)")
+    reader = Reader(path)
+    try:
+        reader.open()
+    except Exception as err:
+        raise BagError(f"{path}: cannot read bag: {err}") from err
+    try:
+        yield reader
+    finally:
+        reader.close()

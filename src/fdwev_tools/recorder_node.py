@@ -1,0 +1,283 @@
+"""Recorder node: every topic of the graph into a rosbag2 bag in MCAP storage (rosbags).
+
+Subscriptions are raw (the serialised CDR bytes go to the bag undecoded), to the topics listed in
+``topics`` and, with ``record_discovered_topics``, to every other topic that appears on the graph
+(discovery every ``discovery_period_s`` of wall time). Each subscription is created once the
+topic has a publisher, with a QoS matching its publishers (transient local where they all are,
+so the planner's latched outputs reach a recorder that started late); their offered QoS profiles
+are stored in the bag so that a replay publishes with the same durability and reliability.
+
+Log times come from the node clock, i.e. sim time under ``use_sim_time`` (a ``/clock`` message is
+logged at the time it carries), so a replay follows sim time.
+
+Crash safety (see :mod:`fdwev_tools.bag_io`): the bag is written in splits of
+``split_period_s`` of wall time, each closed split is complete and listed in ``metadata.yaml``
+at once. Ctrl-C (SIGINT), SIGTERM or the end of the run close the bag with everything recorded;
+a SIGKILL or crash loses at most the split that was open (``split_period_s``).
+
+Messages recorded per topic are published on ``/diagnostics`` (status ``fdwev_recorder: bag``)
+and logged as a summary when the bag is closed.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from datetime import datetime
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_tools.bag_io import COMPRESSIONS, BagError, SplitBagWriter, TypeCatalogue
+from fdwev_tools.graph_util import matching_qos, message_class, qos_to_bag
+
+NODE_NAME = "recorder"
+STATUS_NAME = "fdwev_recorder: bag"
+
+#: The graph's topics (docs/ARCHITECTURE.md).
+GRAPH_TOPICS = [
+    "/clock",
+    "/diagnostics",
+    "/parameter_events",
+    "/planning/path",
+    "/planning/trajectory",
+    "/planning/obstacles",
+    "/planning/obstacle_markers",
+    "/vehicle/odom",
+    "/vehicle/imu",
+    "/vehicle/wheel_states",
+    "/control/preview",
+    "/control/steering_cmd",
+    "/control/status",
+    "/chassis/wheel_cmd",
+]
+
+#: The lockstep sim starts stepping once /vehicle/odom has all its subscribers; subscribing to it
+#: last in a discovery pass lets the recorder's other subscriptions match before the first step.
+START_GATE_TOPICS = ("/vehicle/odom",)
+
+
+def _check_topic_names(names: Any) -> str | None:
+    bad = [n for n in names if not n.startswith("/")]
+    return f"topic names must be absolute (start with '/'): {bad}" if bad else None
+
+
+PARAM_SPECS = (
+    ParamSpec("bag_path", "", "bag folder to create (must not exist); empty: rosbag2_<date-time> "
+              "in the working directory", read_only=True),
+    ParamSpec("topics", GRAPH_TOPICS, "topics to record (absolute names)", read_only=True,
+              check=_check_topic_names),
+    ParamSpec("record_discovered_topics", True, "also record every other topic found on the graph",
+              read_only=True),
+    ParamSpec("exclude_topics", ["/rosout"], "topics never recorded (log output is in the process "
+              "logs)", read_only=True, check=_check_topic_names),
+    ParamSpec("discovery_period_s", 0.2, "wall-clock period of graph discovery [s]", 0.02, 10.0),
+    ParamSpec("split_period_s", 1.0, "wall-clock length of a bag split: at most this much is lost "
+              "if the recorder is killed abruptly (SIGKILL) [s]", 0.1, 3600.0),
+    ParamSpec("queue_depth", 1000, "subscription queue depth (messages buffered per topic while "
+              "the recorder is busy)", 1, 100000, read_only=True),
+    ParamSpec("compression", "none", "MCAP chunk compression", choices=COMPRESSIONS, read_only=True),
+    ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of the /diagnostics report [s]",
+              0.05, 60.0),
+)
+
+
+class RecorderNode(Node):
+    """Records the graph's topics to a split MCAP bag; closes it in :meth:`close_bag`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = ParameterSet(self, PARAM_SPECS, self._on_params)
+        bag_path = self.params["bag_path"] or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        self.writer = SplitBagWriter(bag_path, compression=self.params["compression"])
+        self.writer.open()  # raises BagError if the folder exists
+        self.types = TypeCatalogue()
+        self._wanted = list(dict.fromkeys(self.params["topics"]))
+        self._excluded = set(self.params["exclude_topics"])
+        self._subscribed: dict[str, Any] = {}
+        self._skipped: dict[str, str] = {}
+        self._latest_clock_ns = 0
+        self._closed = False
+        # Wall-clock timers: discovery, splits and reports must run before /clock exists too.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timers = [
+            self.create_timer(self.params["discovery_period_s"], self._discover, clock=steady),
+            self.create_timer(self.params["split_period_s"], self._rotate, clock=steady),
+            self.create_timer(self.params["diagnostics_period_s"], self._report, clock=steady),
+        ]
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._started = time.monotonic()
+        self.get_logger().info(f"recording to {self.writer.path} (split every "
+                               f"{self.params['split_period_s']:g} s)")
+        self._discover()
+
+    # -- parameters -----------------------------------------------------------------------
+    def _on_params(self, changes: dict[str, Any]) -> str | None:
+        periods = {"discovery_period_s": 0, "split_period_s": 1, "diagnostics_period_s": 2}
+        for name, value in changes.items():
+            if name in periods:
+                timer = self._timers[periods[name]]
+                timer.timer_period_ns = int(value * 1e9)
+                timer.reset()
+        return None
+
+    # -- discovery ------------------------------------------------------------------------
+    def _discover(self) -> None:
+        if self._closed:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        candidates = [t for t in self._wanted if t in graph]
+        if self.params["record_discovered_topics"]:
+            candidates += sorted(t for t in graph if t not in self._wanted)
+        candidates.sort(key=lambda t: t in START_GATE_TOPICS)  # stable: gate topics last
+        for topic in candidates:
+            if topic in self._subscribed or topic in self._excluded or topic in self._skipped:
+                continue
+            self._subscribe(topic, graph[topic])
+
+    def _subscribe(self, topic: str, types: list[str]) -> None:
+        if len(types) != 1:
+            self._skip(topic, f"published with several types {types}")
+            return
+        msgtype = types[0]
+        publishers = [p for p in self.get_publishers_info_by_topic(topic) if p.topic_type == msgtype]
+        if not publishers:
+            return  # only subscribers so far: wait for a publisher to learn its QoS
+        try:
+            cls = message_class(msgtype)
+            msgdef, rihs01 = self.types.definition(msgtype)
+        except LookupError as err:
+            self._skip(topic, str(err))
+            return
+        conn = self.writer.add_connection(
+            topic, msgtype, msgdef, rihs01, [qos_to_bag(p.qos_profile) for p in publishers]
+        )
+        qos = matching_qos(publishers, self.params["queue_depth"])
+        if topic == "/clock":
+            callback = self._clock_callback(conn)
+        else:
+            def callback(data: bytes, conn: Any = conn) -> None:
+                self._write(conn, data, self._log_time_ns())
+        self._subscribed[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self.get_logger().info(
+            f"recording {topic} [{msgtype}] ({qos.reliability.name.lower()}, "
+            f"{qos.durability.name.lower()})"
+        )
+
+    def _skip(self, topic: str, reason: str) -> None:
+        self._skipped[topic] = reason
+        self.get_logger().warning(f"not recording {topic}: {reason}")
+
+    # -- writing --------------------------------------------------------------------------
+    def _clock_callback(self, conn: Any) -> Any:
+        def on_clock(data: bytes) -> None:
+            stamp = deserialize_message(data, ClockMsg).clock
+            self._latest_clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            self._write(conn, data, self._latest_clock_ns)
+
+        return on_clock
+
+    def _log_time_ns(self) -> int:
+        """Receive time on the node clock; never behind the latest /clock seen (the time source's
+        own /clock subscription may be served after this node's in the same executor pass)."""
+        now = self.get_clock().now().nanoseconds
+        if self.get_clock().clock_type == ClockType.ROS_TIME and self._latest_clock_ns > now:
+            return self._latest_clock_ns
+        return now
+
+    def _write(self, conn: Any, data: bytes, log_time_ns: int) -> None:
+        if not self._closed:
+            self.writer.write(conn, log_time_ns, data)
+
+    def _rotate(self) -> None:
+        if not self._closed:
+            self.writer.rotate()
+
+    # -- reports --------------------------------------------------------------------------
+    def _status(self) -> DiagnosticStatus:
+        counts = self.writer.topic_counts()
+        values = [
+            KeyValue(key="bag_path", value=str(self.writer.path)),
+            KeyValue(key="messages_total", value=str(self.writer.message_count)),
+            KeyValue(key="closed_splits", value=str(self.writer.closed_splits)),
+            KeyValue(key="topics_recorded", value=str(len(self._subscribed))),
+            *(KeyValue(key=topic, value=str(n)) for topic, n in sorted(counts.items())),
+            *(KeyValue(key=f"skipped {topic}", value=reason) for topic, reason in self._skipped.items()),
+        ]
+        return DiagnosticStatus(
+            level=DiagnosticStatus.OK if not self._skipped else DiagnosticStatus.WARN,
+            name=STATUS_NAME,
+            message=f"{self.writer.message_count} messages on {len(self._subscribed)} topics",
+            hardware_id=NODE_NAME,
+            values=values,
+        )
+
+    def _report(self) -> None:
+        if self._closed:
+            return
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self._status()]
+        self._diagnostics.publish(msg)
+
+    def summary(self) -> str:
+        counts = self.writer.topic_counts()
+        lines = [f"bag {self.writer.path}: {self.writer.message_count} messages on {len(counts)} "
+                 f"topics, {self.writer.closed_splits} split(s), "
+                 f"{time.monotonic() - self._started:.1f} s wall"]
+        lines += [f"  {topic}: {n}" for topic, n in sorted(counts.items())]
+        lines += [f"  not recorded {topic}: {reason}" for topic, reason in sorted(self._skipped.items())]
+        return "\n".join(lines)
+
+    # -- shutdown -------------------------------------------------------------------------
+    def close_bag(self) -> None:
+        """Close the bag (last split, final metadata.yaml) and log the summary. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in self._subscribed.values():
+            self.destroy_subscription(sub)
+        self.writer.close()
+        summary = self.summary()
+        if self.context.ok():
+            self.get_logger().info(summary)
+        else:  # after Ctrl-C the context is shut down and /rosout is gone
+            print(f"[recorder] {summary}", file=sys.stderr, flush=True)
+
+    def destroy_node(self) -> None:
+        self.close_bag()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """``fdwev-recorder --ros-args -p bag_path:=DIR``; exit 0 after a clean close, 1 on a bad bag path."""
+    rclpy.init(args=args)
+    node: RecorderNode | None = None
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BagError, ValueError) as err:
+        print(f"recorder: {err}", file=sys.stderr)
+        return 1
+    finally:
+        # A second Ctrl-C must not interrupt closing the bag.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
