@@ -147,8 +147,12 @@ def test_a_silent_tracker_makes_the_chassis_hold_after_the_timeout(ros_graph) ->
     assert list(held.steering_angle_rad) == list(valid.steering_angle_rad)
     assert np.all(np.abs(held.torque_nm) < np.abs(valid.torque_nm))
     ros_graph.spin_until(lambda: any("stale" in d.message for d in driver.diagnostics))
+    driver.sensors(START_NS + 8 * PERIOD_NS)  # the sim re-sends the step: the hold is republished
+    again = driver.wait_commands(5)
+    assert list(again.torque_nm) == list(held.torque_nm) and again.header.stamp == held.header.stamp
     # When the tracker comes back, normal commands resume.
     answer = driver.step(9)
+    assert len(driver.commands) == 6
     assert stamp_to_ns(answer.header.stamp) == START_NS + 9 * PERIOD_NS
     assert min(answer.torque_nm) > 0.0
 

@@ -149,6 +149,9 @@ class ChassisNode(Node):
 
     def _on_odometry(self, msg: Odometry) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
+        if stamp == self._answered_ns and self._answered_by_watchdog:
+            self._republish()  # the sim re-sent a step no tracker answers: answer once per re-send
+            return
         self._odometry[stamp] = msg
         _trim(self._odometry)
         self._on_sensor_sample(stamp)
@@ -161,8 +164,6 @@ class ChassisNode(Node):
 
     def _on_sensor_sample(self, stamp: int) -> None:
         if stamp == self._answered_ns:
-            if self._answered_by_watchdog:
-                self._republish()  # the sim re-sent the step: no tracker will answer it
             return
         self._try_answer(stamp)
         self._check_stale(stamp)
