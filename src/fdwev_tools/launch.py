@@ -192,85 +192,114 @@ class RunResult:
     values: dict[str, str]
 
 
+class GraphRun:
+    """One run of the graph: start it, poll it until it ends, stop it.
+
+    ``run_graph`` drives it to the end; tests use it directly to act on a live graph (a
+    parameter swap mid-run) through ``self.node``, which spins in the run's executor.
+    """
+
+    def __init__(
+        self,
+        scenario: str,
+        controller: str,
+        speed_kmh: float,
+        out_dir: Path,
+        *,
+        params_file: Path = DEFAULT_PARAMS_FILE,
+        single_process: bool = False,
+        realtime: bool = False,
+        record: bool = True,
+        wall_timeout_s: float | None = None,
+    ) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        scen = load_scenario(scenario)  # fail early, naming the file and field
+        self.name = run_name(controller, speed_kmh)
+        self.out_dir = out_dir
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.bag_path = out_dir / self.name if record else None
+        if self.bag_path is not None and self.bag_path.exists():
+            raise FileExistsError(f"{self.bag_path} exists: choose another --out or remove it")
+        self.params_path = out_dir / f"{self.name}.params.yaml"
+        write_run_params(
+            params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
+            realtime, self.bag_path,
+        )
+        self.single_process = single_process
+        self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
+        self.context = _init_rclpy(self.params_path)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.supervisor = Supervisor(out_dir)
+        self.node = Node("launch_supervisor", context=self.context)
+        self.watcher = RunWatcher(self.node)
+        self.executor.add_node(self.node)
+        self._nodes: list[Any] = []
+        self.started = time.monotonic()
+        for spec in GRAPH:
+            if spec.name == "recorder" and not record:
+                continue
+            if single_process:
+                node = _load_node_class(spec)(context=self.context)
+                self._nodes.append(node)
+                self.executor.add_node(node)
+            else:
+                self.supervisor.start(spec, self.params_path)
+
+    def poll(self) -> RunResult | None:
+        """Spin once; the run's result once it has ended, else None."""
+        self.executor.spin_once(timeout_sec=0.02 if self.single_process else 0.05)
+        now = time.monotonic()
+        elapsed = now - self.started
+        values = dict(self.watcher.values)
+        if self.watcher.state in FINAL_STATES:
+            state = self.watcher.state
+            return RunResult(FINAL_STATES[state], state, self.watcher.progress(), elapsed, values)
+        if (dead := self.supervisor.dead_child()) is not None:
+            child, code = dead
+            log = self.out_dir / f"{child}.log"
+            message = f"node process '{child}' exited with status {code} (log: {log})"
+            return RunResult(3, "child_died", message, elapsed, values)
+        if elapsed > self.timeout_s:
+            message = f"no result within {self.timeout_s:.0f} s wall time"
+            return RunResult(1, "wall_timeout", message, elapsed, values)
+        return None
+
+    def stop(self) -> None:
+        """Stop every node and process; safe to call twice."""
+        self.supervisor.stop_all()
+        for node in reversed([self.node, *self._nodes]):
+            with contextlib.suppress(Exception):
+                self.executor.remove_node(node)
+                node.destroy_node()
+        self._nodes = []
+        self.executor.shutdown()
+        with contextlib.suppress(Exception):
+            import rclpy
+
+            rclpy.shutdown(context=self.context)
+
+
 def run_graph(
     scenario: str,
     controller: str,
     speed_kmh: float,
     out_dir: Path,
     *,
-    params_file: Path = DEFAULT_PARAMS_FILE,
-    single_process: bool = False,
-    realtime: bool = False,
-    record: bool = True,
-    wall_timeout_s: float | None = None,
     progress: Callable[[str], None] | None = None,
+    **options: Any,
 ) -> RunResult:
-    """Run one scenario to its end and return how it ended."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-
-    scen = load_scenario(scenario)  # fail early, naming the file and field
-    name = run_name(controller, speed_kmh)
-    run_dir = out_dir
-    run_dir.mkdir(parents=True, exist_ok=True)
-    bag_path = run_dir / name if record else None
-    if bag_path is not None and bag_path.exists():
-        raise FileExistsError(f"{bag_path} exists: choose another --out or remove it")
-    params = run_dir / f"{name}.params.yaml"
-    write_run_params(
-        params_file, params, str(scenario_path(scenario)), controller, speed_kmh, realtime, bag_path
-    )
-    graph = [s for s in GRAPH if record or s.name != "recorder"]
-    timeout = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
-    context = _init_rclpy(params)
-    executor = SingleThreadedExecutor(context=context)
-    supervisor = Supervisor(run_dir)
-    nodes: list[Any] = []
-    started = time.monotonic()
-    result: RunResult | None = None
+    """Run one scenario to its end and return how it ended (options as for GraphRun)."""
+    run = GraphRun(scenario, controller, speed_kmh, out_dir, **options)
+    last_print = 0.0
     try:
-        watcher_node = Node("launch_supervisor", context=context)
-        nodes.append(watcher_node)
-        watcher = RunWatcher(watcher_node)
-        executor.add_node(watcher_node)
-        for spec in graph:
-            if single_process:
-                node = _load_node_class(spec)(context=context)
-                nodes.append(node)
-                executor.add_node(node)
-            else:
-                supervisor.start(spec, params)
-        last_print = 0.0
-        while result is None:
-            executor.spin_once(timeout_sec=0.02 if single_process else 0.05)
-            now = time.monotonic()
-            if progress is not None and now - last_print > 1.0:
-                progress(watcher.progress())
-                last_print = now
-            if watcher.state in FINAL_STATES:
-                result = RunResult(FINAL_STATES[watcher.state], watcher.state, watcher.progress(),
-                                   now - started, dict(watcher.values))
-            elif (dead := supervisor.dead_child()) is not None:
-                child, code = dead
-                result = RunResult(3, "child_died",
-                                   f"node process '{child}' exited with status {code} "
-                                   f"(log: {run_dir / (child + '.log')})", now - started, dict(watcher.values))
-            elif now - started > timeout:
-                result = RunResult(1, "wall_timeout", f"no result within {timeout:.0f} s wall time",
-                                   now - started, dict(watcher.values))
-    except KeyboardInterrupt:
-        result = RunResult(130, "interrupted", "interrupted by Ctrl-C", time.monotonic() - started, {})
-        raise
+        while (result := run.poll()) is None:
+            if progress is not None and time.monotonic() - last_print > 1.0:
+                progress(run.watcher.progress())
+                last_print = time.monotonic()
     finally:
-        supervisor.stop_all()
-        for node in reversed(nodes):
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        with contextlib.suppress(Exception):
-            import rclpy
-
-            rclpy.shutdown(context=context)
+        run.stop()
     return result
 
 

@@ -1,0 +1,110 @@
+"""The full multi-process graph on the short scenario: goal, no collision, deviation bound,
+a live controller swap, determinism, and a bag that matches what the graph published."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+from fdwev_common.vehicle_params import load_vehicle_params
+from fdwev_tools.launch import GraphRun, run_graph, run_name
+from fdwev_tools.metrics import compute_metrics
+from fdwev_tools.run_data import load_run
+
+SCENARIO = "short"
+#: The paper's bound at 30 km/h for both controllers.
+DEVIATION_BOUND_M = 0.3
+#: Figures that depend on the machine, not on the simulation.
+WALL_CLOCK_KEYS = {"wall_time_s", "real_time_factor", "controller_tick_p50_ms", "controller_tick_p99_ms"}
+
+
+@pytest.mark.parametrize("controller", ["cc", "mpc"])
+def test_graph_reaches_the_goal_without_collision_within_the_deviation_bound(
+    controller: str, tmp_path: Path
+) -> None:
+    result = run_graph(SCENARIO, controller, 30.0, tmp_path)
+    assert result.exit_code == 0, result.message
+    metrics = compute_metrics(load_run(tmp_path / run_name(controller, 30.0)), 30.0)
+    assert metrics.reached_goal
+    assert metrics.collisions == 0
+    assert metrics.max_abs_lateral_deviation_m <= DEVIATION_BOUND_M
+    assert metrics.min_clearance_m > 0.0
+
+
+def test_two_lockstep_runs_give_identical_metrics(tmp_path: Path) -> None:
+    first = run_graph(SCENARIO, "mpc", 30.0, tmp_path / "a")
+    second = run_graph(SCENARIO, "mpc", 30.0, tmp_path / "b")
+    assert first.exit_code == 0 and second.exit_code == 0
+    metrics = [
+        {k: v for k, v in compute_metrics(load_run(d / run_name("mpc", 30.0)), 30.0).as_dict().items()
+         if k not in WALL_CLOCK_KEYS}
+        for d in (tmp_path / "a", tmp_path / "b")
+    ]
+    assert metrics[0] == metrics[1]
+
+
+def test_bag_holds_every_step_of_the_graph_with_its_custom_types(tmp_path: Path) -> None:
+    result = run_graph(SCENARIO, "cc", 30.0, tmp_path)
+    assert result.exit_code == 0, result.message
+    run = load_run(tmp_path / run_name("cc", 30.0))
+    counts = run.message_counts
+    steps = counts["/vehicle/odom"]
+    assert steps > 100
+    # Lockstep: one preview, one command and one wheel command per odometry sample; the last
+    # sample may be cut by the stop.
+    for topic in ("/control/preview", "/control/steering_cmd", "/chassis/wheel_cmd", "/vehicle/imu",
+                  "/vehicle/wheel_states", "/control/status"):
+        assert steps - 1 <= counts[topic] <= steps, (topic, counts[topic], steps)
+    assert counts["/planning/trajectory"] >= 1
+    assert counts["/clock"] >= steps - 1
+    assert run.trajectory is not None and len(run.trajectory) > 10
+    assert len(run.obstacles) >= 2
+
+
+def _set_controller(run: GraphRun, value: str) -> bool:
+    client = run.node.create_client(SetParameters, "/tracker/set_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+    request = SetParameters.Request(
+        parameters=[Parameter(name="controller",
+                              value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value))]
+    )
+    future = client.call_async(request)
+    while not future.done():
+        run.executor.spin_once(timeout_sec=0.05)
+    return future.result().results[0].successful
+
+
+def test_controller_swap_mid_run_keeps_the_command_continuous(tmp_path: Path) -> None:
+    from fdwev_msgs.msg import SteeringCommand
+
+    run = GraphRun(SCENARIO, "cc", 30.0, tmp_path, realtime=False)
+    commands: list[tuple[float, float, str]] = []
+    run.node.create_subscription(
+        SteeringCommand, "/control/steering_cmd",
+        lambda m: commands.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                   m.front_wheel_angle_rad, m.controller)),
+        100,
+    )
+    swapped = False
+    try:
+        while (result := run.poll()) is None:
+            if not swapped and float(run.watcher.values.get("sim_time_s", 0.0)) > 4.0:
+                assert _set_controller(run, "mpc")
+                assert not _set_controller(run, "pure_pursuit")  # refused with a reason
+                swapped = True
+        assert result.exit_code == 0, result.message
+    finally:
+        run.stop()
+    assert swapped
+    names = [c[2] for c in commands]
+    assert "cc" in names and "mpc" in names
+    t = np.array([c[0] for c in commands])
+    angle = np.array([c[1] for c in commands])
+    rate_limit = load_vehicle_params().steering_actuator.rate_limit_radps
+    steps = np.abs(np.diff(angle)) / np.maximum(np.diff(t), 1e-6)
+    assert float(steps.max()) <= rate_limit * 1.001 + 1e-9, math.degrees(float(steps.max()))
