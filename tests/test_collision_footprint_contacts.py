@@ -38,7 +38,7 @@ def test_monitor_reports_contacts_and_minimum_clearance_over_poses() -> None:
     assert not monitor.check(approach)
     assert monitor.min_clearance_m == pytest.approx(10.0 - 0.5 - 5.0 - FOOTPRINT.front_m)
     assert monitor.contacts == 0
-    closer = approach + [5.0, 0.0, 0.0]
+    closer = approach + np.array([5.0, 0.0, 0.0])
     assert monitor.check(closer)
     assert monitor.contacts == 1 and monitor.contacted_ids == ["cone"]
     assert monitor.min_clearance_m < 0.0

@@ -56,9 +56,8 @@ def test_coasting_decays_by_drag_and_rolling_resistance_only() -> None:
         plant.advance(np.zeros(4), np.zeros(4), PERIOD_S)
         state = plant.state
         speeds.append(state[VX])
-        energies.append(
-            0.5 * CHASSIS.mass_kg * state[VX] ** 2 + 0.5 * CHASSIS.wheel_inertia_kgm2 * np.sum(state[OMEGA] ** 2)
-        )
+        wheel_energy = 0.5 * CHASSIS.wheel_inertia_kgm2 * np.sum(state[OMEGA] ** 2)
+        energies.append(0.5 * CHASSIS.mass_kg * state[VX] ** 2 + wheel_energy)
         assert state[VY] == 0.0 and state[YAW_RATE] == 0.0  # straight stays straight
     assert np.all(np.diff(energies) < 0.0)  # no energy created
 

@@ -26,7 +26,7 @@ def run(delay_s: float, noise: SensorNoiseConfig | None = None, steps: int = 30)
 
 
 def test_measurement_is_the_state_sensing_delay_earlier() -> None:
-    states, samples = run(0.065)
+    _, samples = run(0.065)
     steps_per_period = 20
     delay_steps = 65
     plant = VehiclePlant(VEHICLE, initial_speed_mps=10.0)

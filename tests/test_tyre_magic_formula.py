@@ -15,7 +15,7 @@ TYRE = MagicFormulaTyre(VEHICLE.tyre)
 
 @pytest.mark.parametrize("load_n", [2000.0, 3116.0, 4778.0, 7000.0])
 @pytest.mark.parametrize("mu", [0.3, 0.85, 1.2])
-def test_lateral_slope_at_zero_slip_is_the_linear_models_cornering_stiffness(load_n: float, mu: float) -> None:
+def test_lateral_slope_at_zero_slip_is_the_linear_models_stiffness(load_n: float, mu: float) -> None:
     alpha = 1e-6
     _, fy = TYRE.forces(load_n, 0.0, np.array([-alpha, alpha]), mu)
     slope = (fy[1] - fy[0]) / (2 * alpha)
