@@ -40,13 +40,14 @@ distance floor of :class:`fdwev_control.preview.PreviewConfig`.
 Inference: AND = min, implication = min (clipping), aggregation = max, centroid over a uniform
 grid of the output universe (``output_resolution_s``).
 
-Implementation choice (``scripts/bench_fuzzy`` prints the figures): the numpy implementation
-below evaluates one inference in roughly 15-30 us; scikit-fuzzy's ``ControlSystemSimulation``
-takes milliseconds per evaluation (it rebuilds its graph state on every ``compute``), far over
-the 0.2 ms budget, and its low-level functions (``trapmf``, ``interp_membership``, ``defuzz``)
-are within budget but give the same arithmetic with more indirection. The numpy version is
-also short enough to read in one screen, so it is the one used; scikit-fuzzy stays only as the
-reference the benchmark checks the numbers against.
+Implementation choice (``.venv/bin/python scripts/bench_fuzzy`` prints the figures): the numpy
+implementation below takes about 12 us median / 20 us p99 per evaluation; the same inference
+written with scikit-fuzzy's low-level functions (``trapmf``, ``interp_membership``, ``defuzz``)
+takes about 180 us median / 300 us p99, over the 0.2 ms budget at the tail, and agrees to
+< 1 us of preview time; scikit-fuzzy's ``ControlSystemSimulation`` cannot run here (it needs
+networkx, not installed). The numpy version is faster by an order of magnitude and short
+enough to read in one screen, so it is the one used; scikit-fuzzy remains the reference the
+tests and the benchmark check the numbers against.
 """
 
 from __future__ import annotations

@@ -1,0 +1,96 @@
+"""Node-side helpers shared by the preview and tracker nodes (rclpy message types only).
+
+* Parameters declared generically from a core's frozen config dataclass and its ``PARAM_DOCS``
+  (``<prefix>.<field>``), and the config rebuilt from the parameter values.
+* The planar pose and body twist of a nav_msgs/Odometry, with a check for non-finite fields.
+* A one-status ``/diagnostics`` message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, TypeVar
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+
+from fdwev_common.node_params import ParamSpec, spec_from_field
+
+T = TypeVar("T")
+
+
+def config_specs(
+    config_cls: type, docs: dict[str, tuple[str, float | None, float | None]], prefix: str = ""
+) -> list[ParamSpec]:
+    """One ParamSpec per PARAM_DOCS row, named ``<prefix>.<field>`` (or ``<field>``); tuple
+    defaults become lists (ROS array parameters)."""
+    specs = []
+    for field, (text, low, high) in docs.items():
+        name = f"{prefix}.{field}" if prefix else field
+        spec = spec_from_field(config_cls, field, text, low, high, name=name)
+        if isinstance(spec.default, tuple):
+            spec = dataclasses.replace(spec, default=list(spec.default))
+        specs.append(spec)
+    return specs
+
+
+def config_from_values(config_cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
+    """The config dataclass from parameter values; raises ValueError naming a bad field."""
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(config_cls):  # type: ignore[arg-type]
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        if key not in values:
+            continue
+        value = values[key]
+        if isinstance(f.default, tuple):
+            value = tuple(value)
+        elif isinstance(f.default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        kwargs[f.name] = value
+    try:
+        return config_cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{prefix or config_cls.__name__}: {exc}") from exc
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanarOdometry:
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+
+
+def planar_odometry(msg: Odometry) -> PlanarOdometry:
+    """Pose in the map frame and twist in base_link; raises ValueError naming non-finite fields."""
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    raw = {
+        "pose.position.x": p.x,
+        "pose.position.y": p.y,
+        "pose.orientation.x": q.x,
+        "pose.orientation.y": q.y,
+        "pose.orientation.z": q.z,
+        "pose.orientation.w": q.w,
+        "twist.linear.x": t.linear.x,
+        "twist.linear.y": t.linear.y,
+        "twist.angular.z": t.angular.z,
+    }
+    bad = [name for name, value in raw.items() if not math.isfinite(value)]
+    if bad:
+        raise ValueError("odometry has non-finite " + ", ".join(bad))
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return PlanarOdometry(p.x, p.y, yaw, t.linear.x, t.linear.y, t.angular.z)
+
+
+def diagnostic(
+    stamp: Any, name: str, hardware_id: str, level: int, message: str, values: dict[str, str]
+) -> DiagnosticArray:
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id)
+    status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    array.status = [status]
+    return array

@@ -1,0 +1,156 @@
+"""Fuzzy preview node: one PreviewState per odometry sample (paper, section 4).
+
+Subscribes ``/vehicle/odom`` (nav_msgs/Odometry) and ``/planning/trajectory``
+(fdwev_msgs/ReferenceTrajectory, transient local); publishes ``/control/preview``
+(fdwev_msgs/PreviewState) with the odometry sample's stamp, computed by
+:class:`fdwev_control.preview.PreviewComputer` (projection hinted with the last arc length; the
+hint is dropped when a new trajectory arrives). A repeated stamp is answered by republishing the
+last PreviewState (docs/ARCHITECTURE.md, lockstep rules).
+
+Bad input (no trajectory yet, a trajectory that is not a path, odometry with non-finite fields)
+publishes no PreviewState and an ERROR status on ``/diagnostics`` with the reason; the next good
+sample is answered again and reported OK.
+
+Parameters: the :class:`PreviewConfig` fields and ``fuzzy.<field>`` for every
+:class:`FuzzyPreviewConfig` field, changeable while running (a set that makes an invalid
+config is refused with the reason).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fdwev_common.node_params import ParameterSet
+from fdwev_common.path_geometry import ReferencePath
+from fdwev_control import fuzzy_preview, preview
+from fdwev_control.node_support import config_from_values, config_specs, diagnostic, planar_odometry
+from fdwev_control.preview import PreviewComputer
+from fdwev_control.tracking import PreviewInfo
+from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
+
+NODE_NAME = "preview"
+DIAGNOSTIC_NAME = "fdwev_preview: input"
+
+
+def parameter_specs() -> list:
+    return config_specs(preview.PreviewConfig, preview.PARAM_DOCS) + config_specs(
+        fuzzy_preview.FuzzyPreviewConfig, fuzzy_preview.PARAM_DOCS, "fuzzy"
+    )
+
+
+def computer_from(values: dict[str, Any]) -> PreviewComputer:
+    return PreviewComputer(
+        config_from_values(preview.PreviewConfig, values),
+        config_from_values(fuzzy_preview.FuzzyPreviewConfig, values, "fuzzy"),
+    )
+
+
+def preview_msg(info: PreviewInfo, stamp: Any, frame_id: str) -> PreviewState:
+    msg = PreviewState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    for field in PreviewInfo.__dataclass_fields__:
+        setattr(msg, field, float(getattr(info, field)))
+    return msg
+
+
+class PreviewNode(Node):
+    """Thin adapter around :class:`PreviewComputer` (module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._params = ParameterSet(self, parameter_specs(), on_change=self._on_parameters)
+        self._computer = computer_from(self._params.values)
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+        latched = QoSProfile(
+            reliability=ReliabilityPolicy.RELIABLE,
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._preview_pub = self.create_publisher(PreviewState, "/control/preview", qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.create_subscription(ReferenceTrajectory, "/planning/trajectory", self._on_trajectory, latched)
+        self.create_subscription(Odometry, "/vehicle/odom", self._on_odometry, qos)
+        self._path: ReferencePath | None = None
+        self._path_error = "no trajectory received yet"
+        self._frame_id = "map"
+        self._hint: float | None = None
+        self._answered_ns: int | None = None
+        self._last_msg: PreviewState | None = None
+        self._fault: str | None = None
+
+    def _on_parameters(self, changes: dict[str, Any]) -> str | None:
+        try:
+            self._computer = computer_from({**self._params.values, **changes})
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
+        try:
+            self._path = trajectory_from_msg(msg)
+            self._path_error = ""
+        except ValueError as exc:
+            self._path = None
+            self._path_error = f"trajectory unusable ({len(msg.points)} points): {exc}"
+            self.get_logger().error(self._path_error)
+        self._frame_id = msg.header.frame_id or "map"
+        self._hint = None
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp == self._answered_ns and self._last_msg is not None:
+            self._preview_pub.publish(self._last_msg)
+            return
+        try:
+            odom = planar_odometry(msg)
+            if self._path is None:
+                raise ValueError(self._path_error)
+            info = self._computer.compute(self._path, odom.x_m, odom.y_m, odom.yaw_rad, self._hint)
+        except ValueError as exc:
+            self._report(msg, str(exc))
+            return
+        self._hint = info.arc_length_m
+        out = preview_msg(info, msg.header.stamp, self._frame_id)
+        self._preview_pub.publish(out)
+        self._answered_ns, self._last_msg = stamp, out
+        self._report(msg, None)
+
+    def _report(self, msg: Odometry, fault: str | None) -> None:
+        """ERROR on every bad sample, one OK when good input returns."""
+        if fault is None and self._fault is None:
+            return
+        self._fault = fault
+        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK
+        text = f"no preview: {fault}" if fault else "input good again"
+        if fault:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+        self._diag_pub.publish(diagnostic(msg.header.stamp, DIAGNOSTIC_NAME, NODE_NAME, level, text, {}))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PreviewNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,349 @@
+"""Tracker node: one SteeringCommand per odometry sample from the CC or MPC path tracker.
+
+Subscribes ``/vehicle/odom`` (nav_msgs/Odometry), ``/planning/trajectory``
+(fdwev_msgs/ReferenceTrajectory, transient local) and ``/control/preview``
+(fdwev_msgs/PreviewState); publishes ``/control/steering_cmd`` (fdwev_msgs/SteeringCommand),
+``/control/status`` (fdwev_msgs/ControllerStatus) and ``/diagnostics``.
+
+Lockstep (docs/ARCHITECTURE.md, step 3): the node buffers odometry and PreviewState by stamp and
+computes one command once it holds both of the same stamp, stamped with it; time steps come only
+from stamps. A repeated odometry stamp is answered by republishing the last command and status.
+
+Controllers: parameter ``controller`` names a factory of :data:`CONTROLLERS` (``cc``, ``mpc``; add
+yours there). It can be set while running (standard parameter services); an unknown name or a
+controller that cannot be built (e.g. its module is missing) is refused with the reason. A switch
+is bumpless: the new controller is reset to the last command and the node's own angle and rate
+limits (``max_front_wheel_angle_rad``, ``max_front_wheel_rate_radps``) keep the published command
+continuous. ``cc.<field>`` / ``mpc.<field>`` are declared from CcConfig / MpcConfig and their
+PARAM_DOCS. The measured solve time is reported in ControllerStatus and used for nothing else.
+
+Bad input gets no command (nothing is computed from garbage) and an ERROR status on
+``/diagnostics`` naming the reason: odometry with non-finite fields, no trajectory or one with
+fewer than 2 usable points, a stale trajectory (older than ``trajectory_max_age_s`` behind the
+odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
+the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
+longer describes the situation), or a non-finite PreviewState. When good input returns the
+controller is reset to the last command (bumpless) and an OK status is published.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
+from fdwev_control import cc_controller
+from fdwev_control.node_support import config_from_values, config_specs, diagnostic, planar_odometry
+from fdwev_control.tracking import PathTracker, PreviewInfo, TrackingInput
+from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
+
+NODE_NAME = "tracker"
+DIAGNOSTIC_NAME = "fdwev_tracker: input"
+_BUFFER_DEPTH = 20
+_NS = 1_000_000_000
+
+Factory = Callable[[VehicleParams, dict[str, Any]], PathTracker]
+
+
+def _optional_module(name: str) -> Any | None:
+    """The module, or None when it does not exist (a controller not yet delivered)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:
+            return None
+        raise
+
+
+def _build_cc(vehicle: VehicleParams, values: dict[str, Any]) -> PathTracker:
+    return cc_controller.CcTracker(vehicle, config_from_values(cc_controller.CcConfig, values, "cc"))
+
+
+def _build_mpc(vehicle: VehicleParams, values: dict[str, Any]) -> PathTracker:
+    mpc = _optional_module("fdwev_control.mpc_controller")
+    if mpc is None:
+        raise ValueError("controller 'mpc' is not available: fdwev_control.mpc_controller is not installed")
+    return mpc.MpcTracker(vehicle, config_from_values(mpc.MpcConfig, values, "mpc"))
+
+
+#: The controllers the ``controller`` parameter can name: ``{name: factory(vehicle, values)}``.
+CONTROLLERS: dict[str, Factory] = {"cc": _build_cc, "mpc": _build_mpc}
+#: Config dataclass and PARAM_DOCS of each controller, by module (declared as ``<name>.<field>``).
+_CONFIG_MODULES = {
+    "cc": ("fdwev_control.cc_controller", "CcConfig"),
+    "mpc": ("fdwev_control.mpc_controller", "MpcConfig"),
+}
+
+
+def parameter_specs() -> list[ParamSpec]:
+    specs = [
+        ParamSpec("vehicle_file", "", "vehicle-parameter file (empty: config/vehicle.yaml)", read_only=True),
+        ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(CONTROLLERS)),
+        ParamSpec(
+            "max_front_wheel_angle_rad",
+            0.4363,
+            "limit of the published front wheel angle (mechanical 25 deg) [rad]",
+            0.0,
+            1.0,
+        ),
+        ParamSpec(
+            "max_front_wheel_rate_radps",
+            1.0,
+            "rate limit of the published front wheel angle, keeps a controller switch continuous [rad/s]",
+            0.001,
+            20.0,
+        ),
+        ParamSpec(
+            "trajectory_max_age_s",
+            0.0,
+            "a trajectory older than this behind the odometry stamp "
+            "is stale (0: no age check; the planner publishes once, latched) [s]",
+            0.0,
+            1e6,
+        ),
+        ParamSpec(
+            "max_lateral_deviation_m",
+            5.0,
+            "no command while the vehicle is farther than this from the trajectory [m]",
+            0.1,
+            1000.0,
+        ),
+    ]
+    for prefix, (module_name, cls_name) in _CONFIG_MODULES.items():
+        module = _optional_module(module_name)
+        if module is not None:
+            specs += config_specs(getattr(module, cls_name), module.PARAM_DOCS, prefix)
+    return specs
+
+
+class TrackerNode(Node):
+    """Thin adapter around the PathTracker of the ``controller`` parameter (module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._params = ParameterSet(self, parameter_specs(), on_change=self._on_parameters)
+        self._vehicle = load_vehicle_params(self._params["vehicle_file"] or None)
+        self._controller_name = self._params["controller"]
+        self._controller = CONTROLLERS[self._controller_name](self._vehicle, self._params.values)
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+        latched = QoSProfile(
+            reliability=ReliabilityPolicy.RELIABLE,
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._cmd_pub = self.create_publisher(SteeringCommand, "/control/steering_cmd", qos)
+        self._status_pub = self.create_publisher(ControllerStatus, "/control/status", qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.create_subscription(ReferenceTrajectory, "/planning/trajectory", self._on_trajectory, latched)
+        self.create_subscription(Odometry, "/vehicle/odom", self._on_odometry, qos)
+        self.create_subscription(PreviewState, "/control/preview", self._on_preview, qos)
+        self._path: ReferencePath | None = None
+        self._path_stamp_ns = 0
+        self._path_error = "no trajectory received yet"
+        self._odometry: dict[int, Odometry] = {}
+        self._previews: dict[int, PreviewState] = {}
+        self._answered_ns: int | None = None
+        self._last_angle = 0.0
+        self._last_cmd_ns: int | None = None
+        self._last_msgs: tuple[SteeringCommand, ControllerStatus] | None = None
+        self._fault: str | None = None
+
+    @property
+    def controller_name(self) -> str:
+        return self._controller_name
+
+    # -- parameters -------------------------------------------------------------------------------
+    def _on_parameters(self, changes: dict[str, Any]) -> str | None:
+        values = {**self._params.values, **changes}
+        name = values["controller"]
+        prefixes = {key.split(".", 1)[0] for key in changes}
+        try:
+            for prefix, (module_name, cls_name) in _CONFIG_MODULES.items():
+                module = _optional_module(module_name)
+                if prefix in prefixes and module is not None:
+                    config_from_values(getattr(module, cls_name), values, prefix)
+            if name != self._controller_name or name in prefixes:
+                new = CONTROLLERS[name](self._vehicle, values)
+                new.reset(self._last_angle)
+                old, self._controller, self._controller_name = self._controller_name, new, name
+                self.get_logger().info(f"controller {old} -> {name}, reset to {self._last_angle:.5f} rad")
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    # -- inputs -----------------------------------------------------------------------------------
+    def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
+        self._path_stamp_ns = stamp_to_ns(msg.header.stamp)
+        try:
+            self._path = trajectory_from_msg(msg)
+            self._path_error = ""
+        except ValueError as exc:
+            self._path = None
+            self._path_error = f"trajectory unusable ({len(msg.points)} points): {exc}"
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp == self._answered_ns:
+            if self._last_msgs is not None:
+                self._cmd_pub.publish(self._last_msgs[0])
+                self._status_pub.publish(self._last_msgs[1])
+            return
+        self._odometry[stamp] = msg
+        _trim(self._odometry)
+        self._try_answer(stamp)
+
+    def _on_preview(self, msg: PreviewState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        if self._answered_ns is not None and stamp <= self._answered_ns:
+            return
+        self._previews[stamp] = msg
+        _trim(self._previews)
+        self._try_answer(stamp)
+
+    # -- answering --------------------------------------------------------------------------------
+    def _try_answer(self, stamp: int) -> None:
+        if stamp not in self._odometry or stamp not in self._previews:
+            return
+        if self._answered_ns is not None and stamp <= self._answered_ns:
+            return
+        odom_msg, preview_msg = self._odometry.pop(stamp), self._previews.pop(stamp)
+        for buffer in (self._odometry, self._previews):
+            for old in [s for s in buffer if s < stamp]:
+                del buffer[old]
+        try:
+            inp = self._tracking_input(stamp, odom_msg, preview_msg)
+        except ValueError as exc:
+            self._report(odom_msg, str(exc))
+            return
+        if self._fault is not None:
+            self._controller.reset(self._last_angle)  # recovery: continue from the last command
+        start = time.perf_counter()
+        out = self._controller.step(inp)
+        solve_ms = 1e3 * (time.perf_counter() - start)  # reported only, never used to decide
+        if not math.isfinite(out.front_wheel_angle_rad) or not math.isfinite(out.curvature_1pm):
+            self._report(odom_msg, f"controller {self._controller_name} returned a non-finite command")
+            return
+        angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
+        cmd = SteeringCommand()
+        cmd.header.stamp = odom_msg.header.stamp
+        cmd.header.frame_id = "base_link"
+        cmd.front_wheel_angle_rad = angle
+        cmd.steering_wheel_angle_rad = self._vehicle.chassis.steering_ratio * angle
+        cmd.curvature_1pm = float(out.curvature_1pm)
+        cmd.target_speed_mps = inp.preview.reference_speed_mps
+        cmd.target_acceleration_mps2 = inp.preview.reference_acceleration_mps2
+        cmd.controller = self._controller_name
+        status = ControllerStatus()
+        status.header = cmd.header
+        status.controller = self._controller_name
+        status.solve_time_ms = solve_ms
+        status.solver_status = out.solver_status
+        status.iterations = int(out.iterations)
+        status.fallback_used = bool(out.fallback_used)
+        status.active_constraints = [*out.active_constraints, *limits]
+        status.cost = float(out.cost)
+        self._cmd_pub.publish(cmd)
+        self._status_pub.publish(status)
+        self._answered_ns, self._last_msgs = stamp, (cmd, status)
+        self._last_angle, self._last_cmd_ns = angle, stamp
+        self._report(odom_msg, None)
+
+    def _tracking_input(self, stamp: int, odom_msg: Odometry, preview_msg: PreviewState) -> TrackingInput:
+        """The controller's input, or ValueError naming what is wrong with the inputs."""
+        odom = planar_odometry(odom_msg)
+        if self._path is None:
+            raise ValueError(self._path_error)
+        max_age = self._params["trajectory_max_age_s"]
+        age_s = (stamp - self._path_stamp_ns) / _NS
+        if max_age > 0.0 and age_s > max_age:
+            raise ValueError(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
+        info = PreviewInfo(**{f: float(getattr(preview_msg, f)) for f in PreviewInfo.__dataclass_fields__})
+        bad = [f for f, v in info.__dict__.items() if not math.isfinite(v)]
+        if bad:
+            raise ValueError("preview has non-finite " + ", ".join(bad))
+        if info.preview_distance_m <= 0.0:
+            raise ValueError(f"preview distance must be positive, got {info.preview_distance_m}")
+        limit = self._params["max_lateral_deviation_m"]
+        if abs(info.lateral_deviation_m) > limit:
+            raise ValueError(
+                f"vehicle {info.lateral_deviation_m:.2f} m off the trajectory "
+                f"(max_lateral_deviation_m {limit})"
+            )
+        return TrackingInput(
+            stamp_s=stamp / _NS,
+            x_m=odom.x_m,
+            y_m=odom.y_m,
+            yaw_rad=odom.yaw_rad,
+            vx_mps=odom.vx_mps,
+            vy_mps=odom.vy_mps,
+            yaw_rate_radps=odom.yaw_rate_radps,
+            preview=info,
+            path=self._path,
+        )
+
+    def _limit(self, stamp: int, angle: float) -> tuple[float, list[str]]:
+        """The node's angle and rate limits (dt from stamps)."""
+        limits: list[str] = []
+        max_angle = self._params["max_front_wheel_angle_rad"]
+        if abs(angle) > max_angle:
+            angle = math.copysign(max_angle, angle)
+            limits.append("node_angle_limit")
+        if self._last_cmd_ns is not None:
+            max_step = self._params["max_front_wheel_rate_radps"] * (stamp - self._last_cmd_ns) / _NS
+            change = angle - self._last_angle
+            if abs(change) > max_step:
+                angle = self._last_angle + math.copysign(max_step, change)
+                limits.append("node_rate_limit")
+        return float(angle), limits
+
+    def _report(self, odom_msg: Odometry, fault: str | None) -> None:
+        """ERROR on every bad sample, one OK when good input returns."""
+        if fault is None and self._fault is None:
+            return
+        self._fault = fault
+        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK
+        text = f"no command: {fault}" if fault else "input good again"
+        if fault:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+        values = {"controller": self._controller_name, "stamp_ns": str(stamp_to_ns(odom_msg.header.stamp))}
+        self._diag_pub.publish(
+            diagnostic(odom_msg.header.stamp, DIAGNOSTIC_NAME, NODE_NAME, level, text, values)
+        )
+
+
+def _trim(buffer: dict[int, Any]) -> None:
+    while len(buffer) > _BUFFER_DEPTH:
+        del buffer[min(buffer)]
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrackerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

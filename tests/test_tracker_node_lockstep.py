@@ -1,0 +1,167 @@
+"""Tracker + preview nodes in-process: lockstep answers, controller swap, bad input (no ROS CLI)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand
+from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fdwev_common.path_geometry import ReferencePath
+from fdwev_control.preview_node import PreviewNode
+from fdwev_control.tracker_node import TrackerNode
+from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_to_msg
+
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+LATCHED = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+DT_NS = 20_000_000
+SPEED = 8.0
+
+
+class Rig:
+    """Preview and tracker nodes plus a test node that plays the sim and the planner."""
+
+    def __init__(self, graph) -> None:
+        self.graph = graph
+        self.preview = graph.add(PreviewNode(context=graph.context))
+        self.tracker = graph.add(TrackerNode(context=graph.context))
+        self.io = graph.node("test_io")
+        self.odom_pub = self.io.create_publisher(Odometry, "/vehicle/odom", QOS)
+        self.traj_pub = self.io.create_publisher(ReferenceTrajectory, "/planning/trajectory", LATCHED)
+        self.commands: list[SteeringCommand] = []
+        self.statuses: list[ControllerStatus] = []
+        self.previews: list[PreviewState] = []
+        self.diagnostics: list[str] = []
+        self.io.create_subscription(SteeringCommand, "/control/steering_cmd", self.commands.append, QOS)
+        self.io.create_subscription(ControllerStatus, "/control/status", self.statuses.append, QOS)
+        self.io.create_subscription(PreviewState, "/control/preview", self.previews.append, QOS)
+        self.io.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QOS)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        self.diagnostics += [f"{s.name}|{s.level}|{s.message}" for s in msg.status]
+
+    def publish_path(self, path: ReferencePath, stamp_ns: int = 0) -> None:
+        self.traj_pub.publish(trajectory_to_msg(path, ns_to_stamp(stamp_ns)))
+
+    def odometry(self, stamp_ns: int, x: float, y: float, yaw: float = 0.0) -> Odometry:
+        msg = Odometry()
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        msg.header.frame_id = "map"
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        msg.twist.twist.linear.x = SPEED
+        return msg
+
+    def step(self, stamp_ns: int, x: float, y: float, expect_command: bool = True) -> SteeringCommand | None:
+        before, diags, statuses = len(self.commands), len(self.diagnostics), len(self.statuses)
+        self.odom_pub.publish(self.odometry(stamp_ns, x, y))
+        if expect_command:
+            self.graph.spin_until(
+                lambda: len(self.commands) > before and len(self.statuses) > statuses,
+                10.0,
+                f"command and status for {stamp_ns}",
+            )
+            cmd = self.commands[-1]
+            assert stamp_to_ns(cmd.header.stamp) == stamp_ns
+            return cmd
+        self.graph.spin_until(lambda: len(self.diagnostics) > diags, 10.0, f"diagnostic for {stamp_ns}")
+        assert len(self.commands) == before
+        return None
+
+
+def _straight() -> ReferencePath:
+    x = np.arange(0.0, 300.0, 0.5)
+    return ReferencePath(x, np.zeros_like(x), speed=np.full_like(x, SPEED), acceleration=np.full_like(x, 0.1))
+
+
+@pytest.fixture
+def rig(ros_graph) -> Rig:
+    rig = Rig(ros_graph)
+    rig.publish_path(_straight())
+    ros_graph.spin_until(
+        lambda: rig.tracker._path is not None and rig.preview._path is not None, 10.0, "trajectory latched"
+    )
+    return rig
+
+
+def test_one_command_per_sample_with_its_stamp_and_repeats_republished(rig: Rig) -> None:
+    cmd = None
+    for k in range(5):
+        cmd = rig.step(k * DT_NS, k * DT_NS * 1e-9 * SPEED, -0.4)
+    assert cmd is not None and cmd.controller == "cc"
+    assert cmd.front_wheel_angle_rad > 0.0, "right of the path: steer left"
+    assert cmd.steering_wheel_angle_rad == pytest.approx(16.0 * cmd.front_wheel_angle_rad)
+    assert cmd.target_speed_mps == pytest.approx(SPEED)
+    assert cmd.target_acceleration_mps2 == pytest.approx(0.1)
+    assert len(rig.commands) == 5 and len(rig.statuses) == 5
+    # The same stamp again: the identical message, nothing recomputed.
+    rig.odom_pub.publish(rig.odometry(4 * DT_NS, 0.0, 5.0))
+    rig.graph.spin_until(lambda: len(rig.commands) == 6 and len(rig.statuses) == 6, 10.0, "republished")
+    assert rig.commands[-1].front_wheel_angle_rad == cmd.front_wheel_angle_rad
+    assert stamp_to_ns(rig.statuses[-1].header.stamp) == 4 * DT_NS
+
+
+def test_bad_controller_value_is_refused_with_a_reason(rig: Rig) -> None:
+    result = rig.tracker.set_parameters([Parameter("controller", value="pid")])[0]
+    assert not result.successful
+    assert "controller must be one of ['cc', 'mpc']" in result.reason
+    result = rig.tracker.set_parameters([Parameter("cc.preview_gain_linear", value=1.5)])[0]
+    assert not result.successful and "cc.preview_gain_linear out of range" in result.reason
+    assert rig.tracker.controller_name == "cc"
+
+
+def test_swap_during_a_run_gives_a_continuous_command(rig: Rig) -> None:
+    rate = rig.tracker.get_parameter("max_front_wheel_rate_radps").value
+    angles, names = [], []
+    y = -0.5
+    for k in range(60):
+        if k == 20:
+            assert rig.tracker.set_parameters([Parameter("controller", value="mpc")])[0].successful
+        if k == 40:
+            assert rig.tracker.set_parameters([Parameter("controller", value="cc")])[0].successful
+        cmd = rig.step(k * DT_NS, k * DT_NS * 1e-9 * SPEED, y)
+        angles.append(cmd.front_wheel_angle_rad)
+        names.append(cmd.controller)
+        y += 0.01  # drifting towards the path
+    assert names[19] == "cc" and names[20] == "mpc" and names[40] == "cc"
+    steps = np.abs(np.diff(angles))
+    assert steps.max() <= rate * DT_NS * 1e-9 + 1e-12
+    assert rig.statuses[25].controller == "mpc" and rig.statuses[25].solve_time_ms > 0.0
+
+
+def test_bad_input_gives_no_command_a_diagnostic_and_recovers(rig: Rig) -> None:
+    rig.step(0, 0.0, -0.2)
+    rig.step(DT_NS, 0.16, float("nan"), expect_command=False)
+    assert "non-finite pose.position.y" in rig.diagnostics[-1]
+    rig.step(2 * DT_NS, 0.32, -0.2)
+    assert rig.diagnostics[-1].endswith("input good again")
+
+    one_point = ReferenceTrajectory()
+    one_point.points = trajectory_to_msg(_straight(), ns_to_stamp(0)).points[:1]
+    rig.traj_pub.publish(one_point)
+    rig.graph.spin_until(lambda: rig.tracker._path is None, 10.0, "bad trajectory taken")
+    rig.step(3 * DT_NS, 0.48, -0.2, expect_command=False)
+    assert any("needs at least 2 points" in d or "1 points" in d for d in rig.diagnostics[-2:])
+
+    rig.publish_path(_straight(), stamp_ns=0)
+    rig.graph.spin_until(lambda: rig.tracker._path is not None, 10.0, "good trajectory again")
+    rig.step(4 * DT_NS, 0.64, -0.2)
+
+    assert rig.tracker.set_parameters([Parameter("trajectory_max_age_s", value=1.0)])[0].successful
+    stale_stamp = 3 * 1_000_000_000
+    rig.step(stale_stamp, 0.8, -0.2, expect_command=False)
+    assert "trajectory stale" in rig.diagnostics[-1]
+    rig.publish_path(_straight(), stamp_ns=stale_stamp)
+    rig.graph.spin_until(lambda: rig.tracker._path_stamp_ns == stale_stamp, 10.0, "fresh trajectory")
+    cmd = rig.step(stale_stamp + DT_NS, 0.96, -0.2)
+    assert cmd is not None and math.isfinite(cmd.front_wheel_angle_rad)
