@@ -1,0 +1,255 @@
+"""The planning pipeline of paper section 3: improved APF -> spline + quintic smoothing -> speed.
+
+``plan(scenario, vehicle, config)`` returns a :class:`PlanResult` with the reference path
+(``fdwev_common.path_geometry.ReferencePath`` carrying yaw, curvature, speed and acceleration)
+or a failure reason, and diagnostics: APF iterations and escapes, timings, clearances, curvature.
+
+Obstacle inflation: the paper models the vehicle as the circle around its mass centre that covers
+the body (``VehicleParams.circle_radius_m``, 2.80 m for ``config/vehicle.yaml``) and inflates
+every obstacle circle by it, plus ``safety_margin_m``. Laterally the body is only 0.9 m wide on
+each side, so a path that keeps the circle model's clearance keeps about 1.9 m + margin between
+the car's side and an obstacle: room for the 0.3-0.6 m tracking deviations the paper reports at
+30-50 km/h. The price, gaps narrower than 2 x (2.8 m + margin) between obstacles are closed, is
+acceptable in a 100 m x 60 m park with a handful of obstacles, so the paper's model is kept; a
+smaller ``vehicle_radius_m`` can be set explicitly, and the footprint check below still
+guarantees the real body clears every obstacle by ``required_footprint_clearance_m``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fdwev_common.footprint import VehicleFootprint
+from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.scenario import CircleObstacle, Pose2D, Scenario
+from fdwev_common.vehicle_params import VehicleParams
+from fdwev_planning.apf import ApfConfig, ApfResult, InflatedObstacles, plan_apf
+from fdwev_planning.clearance import ClearanceReport, path_clearance
+from fdwev_planning.smoothing import SmoothingConfig, smooth_path
+from fdwev_planning.speed_profile import SpeedProfile, SpeedProfileConfig, plan_speed_profile
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    apf: ApfConfig = field(default_factory=ApfConfig)
+    smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
+    speed: SpeedProfileConfig = field(default_factory=SpeedProfileConfig)
+    #: Added to vehicle radius when inflating obstacles [m].
+    safety_margin_m: float = 0.5
+    #: Vehicle circle radius for inflation [m]; 0 means VehicleParams.circle_radius_m (paper's model).
+    vehicle_radius_m: float = 0.0
+    #: Minimum turning radius R_min [m]; 0 means L / tan(steering angle limit).
+    min_turn_radius_m: float = 0.0
+    #: A smoothed path whose body rectangle comes closer than this to an obstacle is rejected [m].
+    required_footprint_clearance_m: float = 0.5
+    #: Factor by which the fit spacing grows per retry, and the largest spacing tried [m].
+    fit_spacing_growth: float = 1.4
+    max_fit_spacing_m: float = 6.0
+
+    def validate(self) -> None:
+        self.apf.validate()
+        self.smoothing.validate()
+        self.speed.validate()
+        names = ("safety_margin_m", "vehicle_radius_m", "min_turn_radius_m", "required_footprint_clearance_m")
+        for name in names:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"PlannerConfig.{name} must be a finite number >= 0, got {value}")
+        if not (math.isfinite(self.fit_spacing_growth) and self.fit_spacing_growth > 1.0):
+            raise ValueError(f"PlannerConfig.fit_spacing_growth must be > 1, got {self.fit_spacing_growth}")
+        widest = self.max_fit_spacing_m
+        if not (math.isfinite(widest) and widest >= self.smoothing.fit_spacing_m):
+            raise ValueError(
+                f"PlannerConfig.max_fit_spacing_m ({self.max_fit_spacing_m}) must be >= "
+                f"smoothing.fit_spacing_m ({self.smoothing.fit_spacing_m})"
+            )
+
+
+@dataclass(frozen=True)
+class PlanDiagnostics:
+    apf_status: str
+    apf_iterations: int
+    apf_escapes: int
+    apf_ms: float
+    smoothing_ms: float
+    speed_ms: float
+    clearance_ms: float
+    total_ms: float
+    inflation_m: float
+    path_length_m: float = 0.0
+    max_abs_curvature_1pm: float = 0.0
+    min_footprint_clearance_m: float = math.nan
+    min_centre_clearance_m: float = math.nan
+    min_boundary_clearance_m: float = math.nan
+    min_speed_limit_mps: float = math.nan
+    start_heading_error_rad: float = 0.0
+    #: Fit spacing of the accepted smoothing and how many spacings were tried.
+    fit_spacing_m: float = math.nan
+    smoothing_attempts: int = 0
+
+    def as_dict(self) -> dict[str, float | int | str]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    success: bool
+    #: Empty on success; otherwise what failed and where.
+    reason: str
+    path: ReferencePath | None
+    apf: ApfResult
+    diagnostics: PlanDiagnostics
+    speed: SpeedProfile | None = None
+    clearance: ClearanceReport | None = None
+
+
+def inflation_radius_m(vehicle: VehicleParams, config: PlannerConfig) -> float:
+    radius = config.vehicle_radius_m if config.vehicle_radius_m > 0.0 else vehicle.circle_radius_m
+    return radius + config.safety_margin_m
+
+
+def min_turn_radius_m(vehicle: VehicleParams, config: PlannerConfig) -> float:
+    if config.min_turn_radius_m > 0.0:
+        return config.min_turn_radius_m
+    return vehicle.wheelbase_m / math.tan(vehicle.steering_actuator.angle_limit_rad)
+
+
+def inflate(obstacles: tuple[CircleObstacle, ...], inflation_m: float) -> InflatedObstacles:
+    if not obstacles:
+        return InflatedObstacles.empty()
+    return InflatedObstacles(
+        centres_m=np.array([[o.x_m, o.y_m] for o in obstacles], dtype=float),
+        radii_m=np.array([o.radius_m + inflation_m for o in obstacles], dtype=float),
+        ids=tuple(o.id for o in obstacles),
+    )
+
+
+def plan_path(
+    start: Pose2D,
+    goal: Pose2D,
+    obstacles: tuple[CircleObstacle, ...],
+    bounds_m: tuple[float, float, float, float],
+    road_adhesion_mu: float,
+    set_speed_mps: float,
+    initial_speed_mps: float,
+    vehicle: VehicleParams,
+    config: PlannerConfig,
+) -> PlanResult:
+    """Run APF, smoothing, speed profile and clearance check; never raises on bad geometry."""
+    config.validate()
+    t0 = time.perf_counter()
+    inflation = inflation_radius_m(vehicle, config)
+    x_min, y_min, x_max, y_max = bounds_m
+    walk_bounds = (x_min + inflation, y_min + inflation, x_max - inflation, y_max - inflation)
+    inflated = inflate(obstacles, inflation)
+    apf = plan_apf((start.x_m, start.y_m), (goal.x_m, goal.y_m), inflated, walk_bounds, config.apf)
+    t1 = time.perf_counter()
+
+    def failed(reason: str, t_smooth: float = t1, t_speed: float = t1, **extra: float) -> PlanResult:
+        now = time.perf_counter()
+        diag = PlanDiagnostics(
+            apf.status.value, apf.iterations, apf.escapes, 1e3 * (t1 - t0), 1e3 * (t_smooth - t1),
+            1e3 * (t_speed - t_smooth), 1e3 * (now - t_speed), 1e3 * (now - t0), inflation, **extra,
+        )
+        return PlanResult(False, reason, None, apf, diag)
+
+    if not apf.reached:
+        return failed(f"APF ({config.apf.method}): {apf.status.value}: {apf.reason}")
+    r_min = min_turn_radius_m(vehicle, config)
+    footprint = VehicleFootprint.from_vehicle(vehicle)
+    # Smooth with the configured fit spacing; where the result is tighter than 1/R_min or comes
+    # too close to an obstacle, widen the quintic windows step by step (they cut the APF's tight
+    # bends more) up to max_fit_spacing_m and keep the first acceptable result, else the last.
+    spacing = config.smoothing.fit_spacing_m
+    attempts = 0
+    while True:
+        attempts += 1
+        smoothing = dataclasses.replace(config.smoothing, fit_spacing_m=spacing)
+        smoothed = smooth_path(apf.points_m, smoothing)
+        geometric = ReferencePath(smoothed.x_m, smoothed.y_m, smoothed.yaw_rad, smoothed.curvature_1pm)
+        clearance = path_clearance(geometric, obstacles, footprint, bounds_m)
+        drivable = float(np.max(np.abs(smoothed.curvature_1pm))) <= 1.0 / r_min
+        clear = clearance.min_footprint_clearance_m >= config.required_footprint_clearance_m
+        next_spacing = spacing * config.fit_spacing_growth
+        if (drivable and clear) or next_spacing > config.max_fit_spacing_m + 1e-9:
+            break
+        spacing = next_spacing
+    t2 = time.perf_counter()
+    speed = plan_speed_profile(
+        smoothed.arc_length_m, smoothed.curvature_1pm, set_speed_mps, initial_speed_mps,
+        road_adhesion_mu, vehicle.wheelbase_m, r_min, config.speed,
+    )
+    t3 = time.perf_counter()
+    path = ReferencePath(
+        smoothed.x_m, smoothed.y_m, smoothed.yaw_rad, smoothed.curvature_1pm,
+        speed.speed_mps, speed.acceleration_mps2,
+    )
+    t4 = time.perf_counter()
+    max_curvature = float(np.max(np.abs(path.curvature)))
+    diag = PlanDiagnostics(
+        apf_status=apf.status.value,
+        apf_iterations=apf.iterations,
+        apf_escapes=apf.escapes,
+        apf_ms=1e3 * (t1 - t0),
+        smoothing_ms=1e3 * (t2 - t1),
+        speed_ms=1e3 * (t3 - t2),
+        clearance_ms=1e3 * (t4 - t3),
+        fit_spacing_m=spacing,
+        smoothing_attempts=attempts,
+        total_ms=1e3 * (t4 - t0),
+        inflation_m=inflation,
+        path_length_m=path.length_m,
+        max_abs_curvature_1pm=max_curvature,
+        min_footprint_clearance_m=clearance.min_footprint_clearance_m,
+        min_centre_clearance_m=clearance.min_centre_clearance_m,
+        min_boundary_clearance_m=clearance.min_boundary_clearance_m,
+        min_speed_limit_mps=float(np.min(speed.point_limit_mps)),
+        start_heading_error_rad=float(math.remainder(path.yaw[0] - start.yaw_rad, 2.0 * math.pi)),
+    )
+    reason = ""
+    if len(speed.infeasible_points):
+        i = int(speed.infeasible_points[0])
+        reason = (
+            f"smoothed path curvature {abs(path.curvature[i]):.3f} 1/m at s={path.s[i]:.1f} m exceeds "
+            f"1/R_min = {1.0 / r_min:.3f} 1/m (not drivable at any speed)"
+        )
+    elif clearance.min_footprint_clearance_m < config.required_footprint_clearance_m:
+        reason = (
+            f"smoothed path brings the body within {clearance.min_footprint_clearance_m:.2f} m of obstacle "
+            f"'{clearance.footprint_obstacle_id}' at s={clearance.footprint_arc_length_m:.1f} m "
+            f"(required {config.required_footprint_clearance_m:.2f} m)"
+        )
+    elif clearance.min_boundary_clearance_m < 0.0:
+        reason = f"smoothed path takes the body {-clearance.min_boundary_clearance_m:.2f} m outside the park"
+    return PlanResult(not reason, reason, path, apf, diag, speed, clearance)
+
+
+def plan(
+    scenario: Scenario,
+    vehicle: VehicleParams,
+    config: PlannerConfig | None = None,
+    *,
+    set_speed_kmh: float | None = None,
+    goal: Pose2D | None = None,
+    obstacles: tuple[CircleObstacle, ...] | None = None,
+    start: Pose2D | None = None,
+    initial_speed_mps: float | None = None,
+) -> PlanResult:
+    """Plan a scenario; keyword arguments override its set speed, goal, obstacles or start."""
+    speed_kmh = scenario.set_speed_kmh if set_speed_kmh is None else set_speed_kmh
+    return plan_path(
+        start=scenario.start if start is None else start,
+        goal=scenario.goal if goal is None else goal,
+        obstacles=scenario.obstacles if obstacles is None else obstacles,
+        bounds_m=scenario.bounds_m,
+        road_adhesion_mu=scenario.road_adhesion_mu,
+        set_speed_mps=speed_kmh / 3.6,
+        initial_speed_mps=scenario.initial_speed_mps if initial_speed_mps is None else initial_speed_mps,
+        vehicle=vehicle,
+        config=PlannerConfig() if config is None else config,
+    )

@@ -1,0 +1,237 @@
+"""Path smoothing: cubic spline through the APF points, then piecewise quintic fits (paper, section 5).
+
+The paper interpolates the APF points with a cubic spline and fits "a five-order polynomial for
+every 10 path points". Independent fits per window would leave kinks at the joins, so here all
+windows are fitted together as one constrained least-squares problem:
+
+1. A cubic spline (natural end conditions, chord-length parameter) through the APF points.
+2. ``(window_points - 1) * M + 1`` points sampled at equal arc length along the spline, with M
+   chosen so their spacing is close to ``fit_spacing_m``; window k holds points
+   ``9k .. 9k + 9`` (neighbouring windows share their end point).
+3. Per window and coordinate a quintic in the window's normalised parameter; the sum of squared
+   deviations from the window's points is minimised subject to equality constraints: at every
+   join equal value, first and second derivative with respect to the sample arc length (C2),
+   the path's first and last point exactly at the start and goal, and zero curvature there
+   (natural ends, as the spline). The KKT system is solved
+   once for x and y together (dense, it has 9M + 2 rows per side; M is a few dozen).
+4. The result is resampled at a uniform arc-length step (computed by integrating |r'| with
+   Gauss-Legendre quadrature), and heading and curvature come from the analytic derivatives:
+   ``yaw = atan2(y', x')``, ``kappa = (x' y'' - y' x'') / |r'|^3``.
+
+C2 continuity of x and y in one parameter makes position, heading and curvature continuous at
+the joins wherever |r'| > 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+#: Order of the piecewise polynomials (paper: five-order).
+POLYNOMIAL_ORDER = 5
+_COEFFS = POLYNOMIAL_ORDER + 1
+
+
+@dataclass(frozen=True)
+class SmoothingConfig:
+    #: Spacing of the spline samples the quintic windows are fitted to [m].
+    fit_spacing_m: float = 1.5
+    #: Points per quintic window (paper: every 10 points).
+    window_points: int = 10
+    #: Arc-length step of the output path (uniform; the largest step <= this value) [m].
+    resample_step_m: float = 0.25
+
+    def validate(self) -> None:
+        for name in ("fit_spacing_m", "resample_step_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"SmoothingConfig.{name} must be a positive finite number, got {value}")
+        if self.window_points < _COEFFS + 1:
+            raise ValueError(
+                f"SmoothingConfig.window_points must be >= {_COEFFS + 1} (a quintic has {_COEFFS} "
+                f"coefficients and the joins fix 3 of them), got {self.window_points}"
+            )
+
+
+class PiecewiseQuintic:
+    """x(sigma), y(sigma) as C2-joined quintics; sigma is the arc length of the fitted samples."""
+
+    def __init__(self, knots: np.ndarray, coefficients: np.ndarray) -> None:
+        #: Window boundaries in sigma, shape (M + 1,).
+        self.knots = knots
+        #: Coefficients per window in the normalised parameter tau in [0, 1], shape (M, 6, 2).
+        self.coefficients = coefficients
+
+    @property
+    def segments(self) -> int:
+        return len(self.knots) - 1
+
+    def evaluate(
+        self, sigma: np.ndarray, derivative: int = 0, segment: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The ``derivative``-th derivative d^k r / d sigma^k at ``sigma``, shape (n, 2).
+
+        ``segment`` forces the window used (to take one-sided limits at a join).
+        """
+        sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
+        if segment is None:
+            segment = np.clip(np.searchsorted(self.knots, sigma, side="right") - 1, 0, self.segments - 1)
+        segment = np.broadcast_to(np.asarray(segment), sigma.shape)
+        width = self.knots[segment + 1] - self.knots[segment]
+        tau = (sigma - self.knots[segment]) / width
+        powers = np.arange(_COEFFS)
+        factor = np.ones(_COEFFS)
+        for k in range(derivative):
+            factor = factor * np.maximum(powers - k, 0)
+        exponents = np.maximum(powers - derivative, 0)
+        basis = factor[None, :] * tau[:, None] ** exponents[None, :]
+        values = np.einsum("nc,ncd->nd", basis, self.coefficients[segment])
+        return values / width[:, None] ** derivative
+
+
+@dataclass(frozen=True)
+class SmoothedPath:
+    x_m: np.ndarray
+    y_m: np.ndarray
+    yaw_rad: np.ndarray
+    curvature_1pm: np.ndarray
+    arc_length_m: np.ndarray
+    curve: PiecewiseQuintic
+    #: The spline samples the windows were fitted to, (n, 2).
+    fit_points_m: np.ndarray
+
+
+def _dedupe(points: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
+    keep = np.concatenate(([True], np.hypot(*np.diff(points, axis=0).T) > tolerance))
+    out = points[keep]
+    if np.hypot(*(out[-1] - points[-1])) > 0.0:
+        out[-1] = points[-1]
+    return out
+
+
+def spline_samples(points: np.ndarray, spacing_m: float, window_points: int) -> np.ndarray:
+    """Points at equal arc length on the cubic spline through ``points``: (w-1) M + 1 of them."""
+    points = _dedupe(np.asarray(points, dtype=float))
+    if len(points) < 2:
+        raise ValueError("smoothing needs at least 2 distinct points")
+    chord = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))))
+    spline = CubicSpline(chord, points, bc_type="natural" if len(points) > 2 else "not-a-knot")
+    dense_u = np.linspace(0.0, chord[-1], max(20 * len(points), 200))
+    dense = spline(dense_u)
+    dense_s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))))
+    length = dense_s[-1]
+    intervals = window_points - 1
+    windows = max(1, round(length / (intervals * spacing_m)))
+    targets = np.linspace(0.0, length, intervals * windows + 1)
+    samples = spline(np.interp(targets, dense_s, dense_u))
+    samples[0], samples[-1] = points[0], points[-1]
+    return samples
+
+
+def fit_piecewise_quintic(
+    samples: np.ndarray, window_points: int, natural_ends: bool = True
+) -> PiecewiseQuintic:
+    """C2-constrained least-squares quintics over windows of ``window_points`` samples.
+
+    ``natural_ends`` adds zero-curvature conditions at the first and last sample.
+    """
+    intervals = window_points - 1
+    n = len(samples)
+    if (n - 1) % intervals != 0:
+        raise ValueError(f"{n} samples do not split into windows of {window_points} points")
+    m = (n - 1) // intervals
+    sigma = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(samples, axis=0).T))))
+    knots = sigma[::intervals]
+    widths = np.diff(knots)
+    unknowns = _COEFFS * m
+    gram = np.zeros((unknowns, unknowns))
+    rhs = np.zeros((unknowns, 2))
+    powers = np.arange(_COEFFS)
+    for k in range(m):
+        idx = slice(k * intervals, (k + 1) * intervals + 1)
+        tau = (sigma[idx] - knots[k]) / widths[k]
+        basis = tau[:, None] ** powers[None, :]
+        block = slice(_COEFFS * k, _COEFFS * (k + 1))
+        gram[block, block] = basis.T @ basis
+        rhs[block] = basis.T @ samples[idx]
+    rows: list[np.ndarray] = []
+    values: list[np.ndarray] = []
+
+    def derivative_row(k: int, tau: float, order: int) -> np.ndarray:
+        row = np.zeros(unknowns)
+        factor = np.ones(_COEFFS)
+        for j in range(order):
+            factor = factor * np.maximum(powers - j, 0)
+        basis = factor * tau ** np.maximum(powers - order, 0)
+        row[_COEFFS * k : _COEFFS * (k + 1)] = basis / widths[k] ** order
+        return row
+
+    for k in range(m - 1):
+        for order in range(3):  # value, first and second derivative in sigma
+            rows.append(derivative_row(k, 1.0, order) - derivative_row(k + 1, 0.0, order))
+            values.append(np.zeros(2))
+    rows.append(derivative_row(0, 0.0, 0))
+    values.append(samples[0])
+    rows.append(derivative_row(m - 1, 1.0, 0))
+    values.append(samples[-1])
+    if natural_ends:
+        # Zero second derivative (zero curvature) at both ends, like the natural spline: keeps
+        # the end windows from flexing, which least squares alone allows.
+        for k, tau in ((0, 0.0), (m - 1, 1.0)):
+            rows.append(derivative_row(k, tau, 2))
+            values.append(np.zeros(2))
+    constraints = np.array(rows)
+    kkt = np.block([[2.0 * gram, constraints.T], [constraints, np.zeros((len(rows), len(rows)))]])
+    solution = np.linalg.solve(kkt, np.vstack([2.0 * rhs, np.array(values)]))
+    coefficients = solution[:unknowns].reshape(m, _COEFFS, 2)
+    return PiecewiseQuintic(knots, coefficients)
+
+
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(5)
+
+
+def smooth_path(points: np.ndarray, config: SmoothingConfig) -> SmoothedPath:
+    """Spline + piecewise quintic smoothing of the APF points, resampled at a uniform step."""
+    config.validate()
+    samples = spline_samples(points, config.fit_spacing_m, config.window_points)
+    curve = fit_piecewise_quintic(samples, config.window_points)
+    # Arc length of the fitted curve on a fine sigma grid (Gauss-Legendre per cell).
+    cells = max(math.ceil(curve.knots[-1] / (0.25 * config.resample_step_m)), 8)
+    edges = np.linspace(0.0, curve.knots[-1], cells + 1)
+    half = 0.5 * np.diff(edges)
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    nodes = (mid[:, None] + half[:, None] * _GAUSS_NODES[None, :]).ravel()
+    speed = np.hypot(*curve.evaluate(nodes, 1).T).reshape(cells, -1)
+    cell_length = half * (speed @ _GAUSS_WEIGHTS)
+    arc = np.concatenate(([0.0], np.cumsum(cell_length)))
+    length = arc[-1]
+    count = max(math.ceil(length / config.resample_step_m), 1)
+    s_out = np.linspace(0.0, length, count + 1)
+    # Invert s(sigma): interpolate on the cell edges, then one Newton step on the exact speed.
+    sigma_out = np.interp(s_out, arc, edges)
+    cell = np.clip(np.searchsorted(edges, sigma_out, side="right") - 1, 0, cells - 1)
+    into_cell = sigma_out - edges[cell]
+    partial_nodes = edges[cell][:, None] + 0.5 * into_cell[:, None] * (1.0 + _GAUSS_NODES[None, :])
+    partial_speed = np.hypot(*curve.evaluate(partial_nodes.ravel(), 1).T).reshape(len(s_out), -1)
+    s_at_sigma = arc[cell] + 0.5 * into_cell * (partial_speed @ _GAUSS_WEIGHTS)
+    first = curve.evaluate(sigma_out, 1)
+    sigma_out = np.clip(sigma_out - (s_at_sigma - s_out) / np.hypot(*first.T), 0.0, curve.knots[-1])
+    sigma_out[0], sigma_out[-1] = 0.0, curve.knots[-1]
+    position = curve.evaluate(sigma_out, 0)
+    first = curve.evaluate(sigma_out, 1)
+    second = curve.evaluate(sigma_out, 2)
+    yaw = np.unwrap(np.arctan2(first[:, 1], first[:, 0]))
+    speed_out = np.hypot(first[:, 0], first[:, 1])
+    curvature = (first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]) / np.maximum(speed_out**3, 1e-12)
+    return SmoothedPath(
+        x_m=position[:, 0],
+        y_m=position[:, 1],
+        yaw_rad=yaw,
+        curvature_1pm=curvature,
+        arc_length_m=s_out,
+        curve=curve,
+        fit_points_m=samples,
+    )

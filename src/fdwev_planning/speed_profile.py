@@ -1,0 +1,162 @@
+"""Reference speed along the smoothed path (paper, section 3.2).
+
+Point-wise limits at each path point, with curvature kappa (radius R = 1/|kappa|):
+
+* curve (dynamics) limit: ``V = lambda_d sqrt(g mu / |kappa|)``, lambda_d = 0.65, mu from the
+  scenario (0.85 in the paper). kappa = 0.1 1/m gives 5.94 m/s = 21.4 km/h.
+* kinematic limit, the paper's printed formula
+  ``V = sqrt(mu g sqrt(1 + L^2 kappa^2) sqrt(R^2 - L^2))``. Multiplied out it is
+  ``V^2 = mu g sqrt(1 - L^4 kappa^4) / |kappa|``: lateral acceleration at most mu g (no side
+  slip) on the Ackermann turn whose front axle runs on radius R, with the wheelbase correction
+  sqrt(R^2 - L^2) (rear-axle radius). It is the curve limit without the safety factor lambda_d,
+  so with lambda_d < 1 it only binds on radii close to L, and it is zero (not drivable) for R <= L.
+* front-wheel-angle limit: ``delta <= min(0.4 g L / V^2, L / R_min)`` with the kinematic
+  steering demand ``delta = L |kappa|`` (paper: delta = L / R). The first term is the tyre-linear
+  limit, a speed limit ``V <= sqrt(0.4 g / |kappa|)``; the second does not depend on speed: where
+  ``|kappa| > 1 / R_min`` no speed makes the path drivable and the profile reports it.
+
+``V_ref = min(V_set, limits)``; then a forward pass (``v_{i+1}^2 <= v_i^2 + 2 a_max ds``) from
+the start speed and a backward pass (``v_i^2 <= v_{i+1}^2 + 2 d_max ds``) from 0 at the goal, so
+the car brakes before tight curves and stops at the goal. The reference acceleration of a point is
+``(v_{i+1}^2 - v_i^2) / (2 ds)`` to the next point (the last point repeats the previous one).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdwev_common.vehicle_params import GRAVITY_MPS2
+
+LIMIT_NAMES = ("set_speed", "curve", "kinematic", "front_wheel_angle", "acceleration", "deceleration")
+
+
+@dataclass(frozen=True)
+class SpeedProfileConfig:
+    #: lambda_d: adjustment (safety) factor of the curve speed limit (paper: 0.65).
+    curve_speed_factor: float = 0.65
+    #: Lateral acceleration up to which the tyres stay linear, in g (paper: 0.4 g).
+    linear_tyre_lateral_accel_g: float = 0.4
+    #: Longitudinal acceleration limit of the forward pass [m/s^2].
+    max_acceleration_mps2: float = 1.5
+    #: Deceleration limit of the backward pass (positive number) [m/s^2].
+    max_deceleration_mps2: float = 2.5
+    #: Reference speed of the first point when the scenario starts at (near) standstill, so a
+    #: speed loop that follows the reference at the vehicle's position gets it moving [m/s].
+    min_start_speed_mps: float = 1.0
+
+    def validate(self) -> None:
+        for name in (
+            "curve_speed_factor", "linear_tyre_lateral_accel_g", "max_acceleration_mps2",
+            "max_deceleration_mps2", "min_start_speed_mps",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"SpeedProfileConfig.{name} must be a positive finite number, got {value}")
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    speed_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+    curve_limit_mps: np.ndarray
+    kinematic_limit_mps: np.ndarray
+    front_wheel_angle_limit_mps: np.ndarray
+    #: min(V_set, curve, kinematic, front-wheel-angle): the point-wise V_ref.
+    point_limit_mps: np.ndarray
+    #: Index into LIMIT_NAMES of what sets each point's speed.
+    binding_limit: np.ndarray
+    #: Indices of points with |kappa| > 1 / R_min (not drivable at any speed).
+    infeasible_points: np.ndarray
+
+
+def curve_speed_limit(curvature_1pm: np.ndarray, mu: float, curve_speed_factor: float) -> np.ndarray:
+    """lambda_d sqrt(g mu / |kappa|) (inf on straights)."""
+    kappa = np.abs(np.asarray(curvature_1pm, dtype=float))
+    with np.errstate(divide="ignore"):
+        return curve_speed_factor * np.sqrt(GRAVITY_MPS2 * mu / kappa)
+
+
+def kinematic_speed_limit(curvature_1pm: np.ndarray, mu: float, wheelbase_m: float) -> np.ndarray:
+    """The paper's sqrt(mu g sqrt(1 + L^2 kappa^2) sqrt(R^2 - L^2)); 0 where R <= L, inf on straights."""
+    kappa = np.abs(np.asarray(curvature_1pm, dtype=float))
+    lk4 = (wheelbase_m * kappa) ** 4
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v2 = mu * GRAVITY_MPS2 * np.sqrt(np.maximum(1.0 - lk4, 0.0)) / kappa
+    return np.sqrt(np.where(kappa > 0.0, v2, np.inf))
+
+
+def front_wheel_angle_speed_limit(
+    curvature_1pm: np.ndarray,
+    linear_tyre_lateral_accel_g: float,
+    wheelbase_m: float,
+    min_turn_radius_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speed limit from delta = L |kappa| <= min(0.4 g L / V^2, L / R_min); also the infeasible mask.
+
+    The first bound is V <= sqrt(0.4 g / |kappa|); the second holds at any speed or at none.
+    """
+    kappa = np.abs(np.asarray(curvature_1pm, dtype=float))
+    demand = wheelbase_m * kappa
+    with np.errstate(divide="ignore"):
+        limit = np.sqrt(linear_tyre_lateral_accel_g * GRAVITY_MPS2 * wheelbase_m / demand)
+    infeasible = demand > wheelbase_m / min_turn_radius_m
+    return np.where(infeasible, 0.0, limit), infeasible
+
+
+def plan_speed_profile(
+    arc_length_m: np.ndarray,
+    curvature_1pm: np.ndarray,
+    set_speed_mps: float,
+    initial_speed_mps: float,
+    mu: float,
+    wheelbase_m: float,
+    min_turn_radius_m: float,
+    config: SpeedProfileConfig,
+) -> SpeedProfile:
+    """V_ref = min(V_set, limits) with forward/backward acceleration passes; ends at 0 at the goal."""
+    config.validate()
+    if not (math.isfinite(set_speed_mps) and set_speed_mps > 0.0):
+        raise ValueError(f"set speed must be positive and finite, got {set_speed_mps}")
+    s = np.asarray(arc_length_m, dtype=float)
+    ds = np.diff(s)
+    if len(s) < 2 or np.any(ds <= 0.0):
+        raise ValueError("speed profile needs >= 2 points with increasing arc length")
+    curve = curve_speed_limit(curvature_1pm, mu, config.curve_speed_factor)
+    kinematic = kinematic_speed_limit(curvature_1pm, mu, wheelbase_m)
+    steering, infeasible = front_wheel_angle_speed_limit(
+        curvature_1pm, config.linear_tyre_lateral_accel_g, wheelbase_m, min_turn_radius_m
+    )
+    stacked = np.vstack([np.full(len(s), set_speed_mps), curve, kinematic, steering])
+    point_limit = stacked.min(axis=0)
+    binding = stacked.argmin(axis=0)
+    speed = point_limit.copy()
+    start = max(float(initial_speed_mps), config.min_start_speed_mps)
+    speed[0] = min(start, point_limit[0])
+    for i in range(len(s) - 1):  # forward: acceleration limit
+        reachable = math.sqrt(speed[i] ** 2 + 2.0 * config.max_acceleration_mps2 * ds[i])
+        if reachable < speed[i + 1]:
+            speed[i + 1] = reachable
+            binding[i + 1] = LIMIT_NAMES.index("acceleration")
+    speed[-1] = 0.0
+    binding[-1] = LIMIT_NAMES.index("deceleration")
+    for i in range(len(s) - 2, -1, -1):  # backward: deceleration limit, stop at the goal
+        stoppable = math.sqrt(speed[i + 1] ** 2 + 2.0 * config.max_deceleration_mps2 * ds[i])
+        if stoppable < speed[i]:
+            speed[i] = stoppable
+            binding[i] = LIMIT_NAMES.index("deceleration")
+    acceleration = np.empty(len(s))
+    acceleration[:-1] = (speed[1:] ** 2 - speed[:-1] ** 2) / (2.0 * ds)
+    acceleration[-1] = acceleration[-2]
+    return SpeedProfile(
+        speed_mps=speed,
+        acceleration_mps2=acceleration,
+        curve_limit_mps=curve,
+        kinematic_limit_mps=kinematic,
+        front_wheel_angle_limit_mps=steering,
+        point_limit_mps=point_limit,
+        binding_limit=binding,
+        infeasible_points=np.flatnonzero(infeasible),
+    )
