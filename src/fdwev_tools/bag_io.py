@@ -167,7 +167,13 @@ class SplitBagWriter:
 
     @property
     def message_count(self) -> int:
+        """Messages written, including the open split."""
         return sum(self.counts.values())
+
+    @property
+    def closed_message_count(self) -> int:
+        """Messages in closed splits: what the bag keeps whatever happens to the process now."""
+        return sum(s.message_count for s in self._closed)
 
     def topic_counts(self) -> dict[str, int]:
         """Messages written per topic (including the open split)."""

@@ -208,6 +208,7 @@ class RecorderNode(Node):
             KeyValue(key="bag_path", value=str(self.writer.path)),
             KeyValue(key="messages_total", value=str(self.writer.message_count)),
             KeyValue(key="closed_splits", value=str(self.writer.closed_splits)),
+            KeyValue(key="messages_in_closed_splits", value=str(self.writer.closed_message_count)),
             KeyValue(key="topics_recorded", value=str(len(self._subscribed))),
             *(KeyValue(key=topic, value=str(n)) for topic, n in sorted(counts.items())),
             *(KeyValue(key=f"skipped {topic}", value=reason) for topic, reason in self._skipped.items()),
