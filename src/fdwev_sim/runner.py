@@ -136,20 +136,9 @@ class SimulationRunner:
             return CommandOutcome.FINISHED
         if stamp_ns != self.stamp_ns:
             return CommandOutcome.STALE
-        steer = np.asarray(steering_angle_rad, dtype=float).ravel()
-        torque = np.asarray(torque_nm, dtype=float).ravel()
-        reason = check_wheel_command(
-            steer, torque, self.plant.steering_limit_rad, self.plant.torque_limit_nm
-        )
-        if reason is None:
-            self.held = WheelCommandValues(steer.copy(), torque.copy())
-            outcome = CommandOutcome.ADVANCED
-        else:
-            self.rejected_commands += 1
-            self.last_rejection = reason
-            outcome = CommandOutcome.REJECTED
+        reason = self.hold_command(steering_angle_rad, torque_nm)
         self._advance()
-        return outcome
+        return CommandOutcome.ADVANCED if reason is None else CommandOutcome.REJECTED
 
     def advance_on_timeout(self) -> None:
         """The command of the current step did not come in time: count it, hold the last one."""
@@ -158,10 +147,25 @@ class SimulationRunner:
         self.command_timeouts += 1
         self._advance()
 
-    def advance_held(self) -> None:
+    def hold_command(self, steering_angle_rad: np.ndarray, torque_nm: np.ndarray) -> str | None:
+        """Hold a command without advancing (realtime mode); returns the reason if rejected."""
+        steer = np.asarray(steering_angle_rad, dtype=float).ravel()
+        torque = np.asarray(torque_nm, dtype=float).ravel()
+        reason = check_wheel_command(steer, torque, self.plant.steering_limit_rad, self.plant.torque_limit_nm)
+        if reason is None:
+            self.held = WheelCommandValues(steer.copy(), torque.copy())
+        else:
+            self.rejected_commands += 1
+            self.last_rejection = reason
+        return reason
+
+    def advance_held(self, command_timed_out: bool = False) -> None:
         """Advance one period with the held command (realtime mode: the wall clock paces)."""
-        if not self.run_state.finished:
-            self._advance()
+        if self.run_state.finished:
+            return
+        if command_timed_out:
+            self.command_timeouts += 1
+        self._advance()
 
     def _advance(self) -> None:
         if self.run_state is RunState.WAITING:

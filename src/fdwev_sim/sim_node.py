@@ -1,0 +1,372 @@
+"""Sim node: the vehicle plant on the ROS graph, and the graph's clock.
+
+Publishes ``/clock`` (rosgraph_msgs/Clock), ``/vehicle/odom`` (nav_msgs/Odometry: pose in
+``map``, twist in ``base_link``), ``/vehicle/imu`` (sensor_msgs/Imu: yaw rate, body accelerations
+incl. gravity on z, as an accelerometer reports them), ``/vehicle/wheel_states``
+(fdwev_msgs/WheelStates) and ``/diagnostics`` (status ``fdwev_sim: run``). Subscribes
+``/chassis/wheel_cmd`` (fdwev_msgs/WheelCommand).
+
+Modes (``mode`` parameter):
+
+* ``lockstep`` (default): the protocol of ``docs/ARCHITECTURE.md``. The sim publishes the clock
+  and the sensors of step k, all stamped t_k, and advances one control period only on the
+  WheelCommand stamped t_k. Until it comes the sensors are re-sent every ``resend_period_s``
+  (wall clock); after the first command, a command later than ``command_timeout_s`` is logged,
+  counted and the last command held. Stepping starts once ``/vehicle/odom`` has
+  ``min_odometry_subscribers`` subscribers. Results do not depend on the machine's load.
+* ``realtime``: one control period per period of wall clock, with the newest valid command;
+  a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
+
+All the physics, the sensing delay, collision checks and the run state are in
+:class:`fdwev_sim.runner.SimulationRunner`; this node converts parameters and messages.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from fdwev_msgs.msg import WheelCommand, WheelStates
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
+from fdwev_common.scenario import load_scenario
+from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
+from fdwev_msgs_py.conversions import (
+    ns_to_stamp,
+    stamp_to_ns,
+    wheel_command_arrays,
+    wheel_states_to_msg,
+)
+from fdwev_sim.plant import PARAM_DOCS as PLANT_PARAM_DOCS
+from fdwev_sim.plant import PlantConfig
+from fdwev_sim.runner import NS_PER_S, CommandOutcome, RunState, SimConfig, SimulationRunner
+from fdwev_sim.sensing import NOISE_PARAM_DOCS, SensorNoiseConfig, VehicleMeasurement
+
+NODE_NAME = "sim"
+DIAGNOSTIC_NAME = "fdwev_sim: run"
+MODES = ("lockstep", "realtime")
+
+_LEVELS = {
+    RunState.WAITING: DiagnosticStatus.OK,
+    RunState.RUNNING: DiagnosticStatus.OK,
+    RunState.GOAL_REACHED: DiagnosticStatus.OK,
+    RunState.TIMEOUT: DiagnosticStatus.WARN,
+    RunState.COLLISION: DiagnosticStatus.ERROR,
+}
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """The node's parameters (all fixed for a run: read-only)."""
+    specs = [
+        ParamSpec("scenario", "park", "scenario name (config/scenarios/<name>.yaml) or file path",
+                  read_only=True),
+        ParamSpec("vehicle_file", "", "vehicle-parameter file (empty: config/vehicle.yaml)", read_only=True),
+        ParamSpec("mode", "lockstep", "lockstep: advance on the matching WheelCommand; "
+                  "realtime: paced to the wall clock", choices=MODES, read_only=True),
+        spec_from_field(SimConfig, "control_period_s", "control period of the graph (one sim step) [s]",
+                        0.001, 1.0, read_only=True),
+        spec_from_field(SimConfig, "sensing_delay_s", "sensing delay T_delay (paper, section 4.1) [s]",
+                        0.0, 1.0, read_only=True),
+        ParamSpec("command_timeout_s", 1.0, "wall-clock wait for the step's WheelCommand after the "
+                  "first one; then the last command is held and a timeout counted [s]", 0.001, 600.0,
+                  read_only=True),
+        ParamSpec("resend_period_s", 0.2, "re-send the step's sensor messages this often (wall clock) "
+                  "until its WheelCommand arrives [s]", 0.001, 60.0, read_only=True),
+        ParamSpec("min_odometry_subscribers", 1, "start stepping once /vehicle/odom has this many "
+                  "subscribers", 0, 100, read_only=True),
+        ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics run status (wall clock) [s]",
+                  0.01, 60.0, read_only=True),
+        ParamSpec("covariance_floor_std", 1e-3, "standard deviation reported in the covariances where "
+                  "no noise is simulated", 1e-9, 10.0, read_only=True),
+        ParamSpec("noise_seed", 0, "seed of the measurement noise", 0, 2**31 - 1, read_only=True),
+    ]
+    specs += [
+        spec_from_field(PlantConfig, name, text, low, high, read_only=True)
+        for name, (text, low, high) in PLANT_PARAM_DOCS.items()
+    ]
+    specs += [
+        spec_from_field(SensorNoiseConfig, name, text, low, high, name=f"noise.{name}", read_only=True)
+        for name, (text, low, high) in NOISE_PARAM_DOCS.items()
+    ]
+    return specs
+
+
+def sim_config_from(values: dict[str, Any]) -> SimConfig:
+    plant = PlantConfig(**{name: float(values[name]) for name in PLANT_PARAM_DOCS})
+    noise = SensorNoiseConfig(
+        **{name: float(values[f"noise.{name}"]) for name in NOISE_PARAM_DOCS}, seed=int(values["noise_seed"])
+    )
+    return SimConfig(
+        control_period_s=float(values["control_period_s"]),
+        sensing_delay_s=float(values["sensing_delay_s"]),
+        plant=plant,
+        noise=noise,
+    )
+
+
+def _yaw_quaternion(yaw: float) -> tuple[float, float]:
+    """(z, w) of the rotation about z by ``yaw``."""
+    return math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+class SimNode(Node):
+    """Thin adapter around :class:`SimulationRunner` (module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._params = ParameterSet(self, parameter_specs())
+        p = self._params
+        vehicle = load_vehicle_params(p["vehicle_file"] or None)
+        scenario = load_scenario(p["scenario"])
+        self._runner = SimulationRunner(vehicle, scenario, sim_config_from(p.values))
+        self._mode = p["mode"]
+        self._floor_var = float(p["covariance_floor_std"]) ** 2
+        self._noise = self._runner.config.noise
+
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+        self._clock_pub = self.create_publisher(Clock, "/clock", qos)
+        self._odom_pub = self.create_publisher(Odometry, "/vehicle/odom", qos)
+        self._imu_pub = self.create_publisher(Imu, "/vehicle/imu", qos)
+        self._wheel_pub = self.create_publisher(WheelStates, "/vehicle/wheel_states", qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.create_subscription(WheelCommand, "/chassis/wheel_cmd", self._on_wheel_command, qos)
+
+        self._started = False
+        self._got_first_command = False
+        self._step_wall = 0.0  # when the current step was first published
+        self._publish_wall = 0.0  # when it was last (re-)published
+        self._run_wall_start: float | None = None
+        self._run_sim_start = 0.0
+        self._last_command_wall = 0.0
+        self._reported_state = self._runner.run_state
+        self._messages: tuple[Clock, Odometry, Imu, WheelStates] | None = None
+
+        check_period = max(0.001, min(p["resend_period_s"], p["command_timeout_s"]) / 4.0)
+        self.create_timer(check_period, self._on_check_timer)
+        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
+        if self._mode == "realtime":
+            self.create_timer(self._runner.config.control_period_s, self._on_realtime_tick)
+        floors = self._runner.plant.slip_speed_floors
+        config = self._runner.config
+        self.get_logger().info(
+            f"scenario '{scenario.name}' ({scenario.source}), mode {self._mode}, control period "
+            f"{config.control_period_s} s, plant at {config.plant.integration_rate_hz:g} Hz, sensing "
+            f"delay {self._runner.sensors.delay_s} s, slip-speed floors {floors[0]:.2f} m/s "
+            f"(longitudinal), {floors[1]:.2f} m/s (lateral); waiting for "
+            f"{p['min_odometry_subscribers']} odometry subscriber(s)"
+        )
+
+    # -- stepping ---------------------------------------------------------------------------------
+    def _on_check_timer(self) -> None:
+        now = time.monotonic()
+        if not self._started:
+            if self.count_subscribers("/vehicle/odom") >= self._params["min_odometry_subscribers"]:
+                self._started = True
+                self._publish_step(now)
+            return
+        if self._runner.run_state.finished or self._mode != "lockstep":
+            return
+        if self._got_first_command and now - self._step_wall > self._params["command_timeout_s"]:
+            self.get_logger().warning(
+                f"no WheelCommand for {self._runner.sim_time_s:.3f} s within "
+                f"{self._params['command_timeout_s']} s (wall); holding the last command"
+            )
+            self._runner.advance_on_timeout()
+            self._after_advance(now)
+        elif now - self._publish_wall > self._params["resend_period_s"]:
+            self._publish_step(now, resend=True)
+
+    def _on_wheel_command(self, msg: WheelCommand) -> None:
+        if not self._started or self._runner.run_state.finished:
+            return
+        steer, torque = wheel_command_arrays(msg)
+        now = time.monotonic()
+        if self._mode == "realtime":
+            reason = self._runner.hold_command(steer, torque)
+            if reason is None:
+                self._got_first_command = True
+                self._last_command_wall = now
+            else:
+                self._log_rejection(reason)
+            return
+        stamp = stamp_to_ns(msg.header.stamp)
+        outcome = self._runner.offer_command(stamp, steer, torque)
+        if outcome is CommandOutcome.STALE:
+            if stamp > self._runner.stamp_ns:
+                self.get_logger().warning(
+                    f"WheelCommand stamped {stamp / NS_PER_S:.3f} s is ahead of the sim "
+                    f"({self._runner.sim_time_s:.3f} s); ignored"
+                )
+            return  # an answer to a re-sent, already advanced step: nothing to do
+        if outcome is CommandOutcome.REJECTED:
+            self._log_rejection(self._runner.last_rejection or "")
+        self._got_first_command = True
+        self._after_advance(now)
+
+    def _on_realtime_tick(self) -> None:
+        if not self._started or not self._got_first_command or self._runner.run_state.finished:
+            return
+        now = time.monotonic()
+        if self._run_wall_start is None:
+            self._run_wall_start = now
+            self._run_sim_start = self._runner.sim_time_s
+        period = self._runner.config.control_period_s
+        due_steps = int((now - self._run_wall_start) / period)
+        behind = due_steps - round((self._runner.sim_time_s - self._run_sim_start) / period)
+        for _ in range(max(0, min(behind, 5))):  # catch up a little after a hiccup, never spiral
+            stale = now - self._last_command_wall > self._params["command_timeout_s"]
+            self._runner.advance_held(command_timed_out=stale)
+            if self._runner.run_state.finished:
+                break
+        self._after_advance(now)
+
+    def _after_advance(self, now: float) -> None:
+        if self._run_wall_start is None:
+            self._run_wall_start = now
+            self._run_sim_start = 0.0
+        if self._runner.run_state is not self._reported_state:
+            self._reported_state = self._runner.run_state
+            self._publish_diagnostics()
+            if self._runner.run_state.finished:
+                values = self._runner.diagnostic_values()
+                self.get_logger().info(
+                    f"run ended: {values['run_state']} at {values['sim_time_s']} s, min clearance "
+                    f"{values['min_clearance_m']} m, contacts {values['contacts']}"
+                )
+        if not self._runner.run_state.finished:
+            self._publish_step(now)
+
+    # -- messages ---------------------------------------------------------------------------------
+    def _publish_step(self, now: float, resend: bool = False) -> None:
+        if not resend or self._messages is None:
+            self._messages = self._build_messages(self._runner.measurement())
+            self._step_wall = now
+        self._publish_wall = now
+        clock, odom, imu, wheels = self._messages
+        self._clock_pub.publish(clock)
+        self._odom_pub.publish(odom)
+        self._imu_pub.publish(imu)
+        self._wheel_pub.publish(wheels)
+
+    def _build_messages(self, m: VehicleMeasurement) -> tuple[Clock, Odometry, Imu, WheelStates]:
+        stamp = ns_to_stamp(self._runner.stamp_ns)
+        clock = Clock(clock=stamp)
+        qz, qw = _yaw_quaternion(m.yaw_rad)
+        n = self._noise
+
+        def var(std: float) -> float:
+            return max(std * std, self._floor_var)
+
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = "map"
+        odom.child_frame_id = "base_link"
+        odom.pose.pose.position.x = m.x_m
+        odom.pose.pose.position.y = m.y_m
+        odom.pose.pose.orientation.z = qz
+        odom.pose.pose.orientation.w = qw
+        odom.pose.covariance = _diagonal(
+            var(n.position_std_m), var(n.position_std_m), self._floor_var, self._floor_var,
+            self._floor_var, var(n.yaw_std_rad),
+        )
+        odom.twist.twist.linear.x = m.vx_mps
+        odom.twist.twist.linear.y = m.vy_mps
+        odom.twist.twist.angular.z = m.yaw_rate_radps
+        odom.twist.covariance = _diagonal(
+            var(n.velocity_std_mps), var(n.velocity_std_mps), self._floor_var, self._floor_var,
+            self._floor_var, var(n.yaw_rate_std_radps),
+        )
+
+        imu = Imu()
+        imu.header.stamp = stamp
+        imu.header.frame_id = "base_link"
+        imu.orientation.z = qz
+        imu.orientation.w = qw
+        floor = self._floor_var
+        imu.orientation_covariance = _diagonal(floor, floor, var(n.yaw_std_rad))
+        imu.angular_velocity.z = m.yaw_rate_radps
+        imu.angular_velocity_covariance = _diagonal(floor, floor, var(n.yaw_rate_std_radps))
+        imu.linear_acceleration.x = m.longitudinal_acceleration_mps2
+        imu.linear_acceleration.y = m.lateral_acceleration_mps2
+        imu.linear_acceleration.z = GRAVITY_MPS2  # specific force of a level vehicle
+        accel_var = var(n.acceleration_std_mps2)
+        imu.linear_acceleration_covariance = _diagonal(accel_var, accel_var, self._floor_var)
+
+        wheels = wheel_states_to_msg(
+            {
+                "steering_angle_rad": m.steering_angle_rad,
+                "angular_speed_radps": m.angular_speed_radps,
+                "torque_nm": m.torque_nm,
+                "longitudinal_slip": m.longitudinal_slip,
+                "slip_angle_rad": m.slip_angle_rad,
+                "normal_load_n": m.normal_load_n,
+                "longitudinal_force_n": m.longitudinal_force_n,
+                "lateral_force_n": m.lateral_force_n,
+            },
+            stamp,
+        )
+        return clock, odom, imu, wheels
+
+    def _publish_diagnostics(self) -> None:
+        values = self._runner.diagnostic_values()
+        values["mode"] = self._mode
+        values["real_time_factor"] = f"{self._real_time_factor():.2f}"
+        status = DiagnosticStatus(
+            level=_LEVELS[self._runner.run_state],
+            name=DIAGNOSTIC_NAME,
+            message=self._runner.run_state.value,
+            hardware_id="fdwev_sim",
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = ns_to_stamp(self._runner.stamp_ns)
+        self._diag_pub.publish(msg)
+
+    def _real_time_factor(self) -> float:
+        if self._run_wall_start is None:
+            return 0.0
+        wall = time.monotonic() - self._run_wall_start
+        return (self._runner.sim_time_s - self._run_sim_start) / wall if wall > 0.0 else 0.0
+
+    def _log_rejection(self, reason: str) -> None:
+        self.get_logger().error(
+            f"rejected WheelCommand at {self._runner.sim_time_s:.3f} s: {reason}; "
+            "holding the last valid command"
+        )
+
+
+def _diagonal(*variances: float) -> np.ndarray:
+    """A row-major covariance matrix with these variances on the diagonal."""
+    return np.diag(np.array(variances, dtype=float)).ravel()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # invalid parameter, scenario or vehicle file: say why, exit non-zero
+        print(f"fdwev_sim: {exc}", flush=True)
+        raise SystemExit(2) from exc
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
