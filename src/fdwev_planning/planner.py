@@ -162,6 +162,7 @@ def plan_path(
         return failed(f"APF ({config.apf.method}): {apf.status.value}: {apf.reason}")
     r_min = min_turn_radius_m(vehicle, config)
     footprint = VehicleFootprint.from_vehicle(vehicle)
+    vehicle_radius = inflation - config.safety_margin_m
     # Smooth with the configured fit spacing; where the result is tighter than 1/R_min or comes
     # too close to an obstacle, widen the quintic windows step by step (they cut the APF's tight
     # bends more) up to max_fit_spacing_m and keep the first acceptable result, else the last.
@@ -174,7 +175,10 @@ def plan_path(
         geometric = ReferencePath(smoothed.x_m, smoothed.y_m, smoothed.yaw_rad, smoothed.curvature_1pm)
         clearance = path_clearance(geometric, obstacles, footprint, bounds_m)
         drivable = float(np.max(np.abs(smoothed.curvature_1pm))) <= 1.0 / r_min
-        clear = clearance.min_footprint_clearance_m >= config.required_footprint_clearance_m
+        clear = (
+            clearance.min_footprint_clearance_m >= config.required_footprint_clearance_m
+            and clearance.min_centre_clearance_m >= vehicle_radius
+        )
         next_spacing = spacing * config.fit_spacing_growth
         if (drivable and clear) or next_spacing > config.max_fit_spacing_m + 1e-9:
             break
@@ -223,6 +227,11 @@ def plan_path(
             f"smoothed path brings the body within {clearance.min_footprint_clearance_m:.2f} m of obstacle "
             f"'{clearance.footprint_obstacle_id}' at s={clearance.footprint_arc_length_m:.1f} m "
             f"(required {config.required_footprint_clearance_m:.2f} m)"
+        )
+    elif clearance.min_centre_clearance_m < vehicle_radius:
+        reason = (
+            f"smoothed path comes within {clearance.min_centre_clearance_m:.2f} m of an obstacle surface, "
+            f"less than the vehicle circle radius {vehicle_radius:.2f} m"
         )
     elif clearance.min_boundary_clearance_m < 0.0:
         reason = f"smoothed path takes the body {-clearance.min_boundary_clearance_m:.2f} m outside the park"
