@@ -8,7 +8,8 @@ so a node under test with ``use_sim_time`` follows the bag's (sim) time exactly;
 QoS it was recorded with (reliable and transient local where the recorded publishers were), so
 latched planner outputs stay latched for subscribers that start late.
 
-Exit status: 0 after the last message (every reliable message acknowledged or a 5 s grace over),
+Exit status: 0 after the last message (every reliable message acknowledged, or ``--ack-timeout``
+over),
 1 on an unreadable bag or when a ``--wait-for-subscriber`` topic gets none in time, 2 on bad
 arguments, 130 on Ctrl-C or SIGTERM.
 """
@@ -45,10 +46,17 @@ def _parse(argv: list[str]) -> argparse.Namespace:
                         help="before starting, wait until TOPIC has a subscriber (repeatable)")
     parser.add_argument("--wait-timeout", type=float, default=10.0,
                         help="seconds to wait for --wait-for-subscriber topics (default 10)")
+    parser.add_argument("--ack-timeout", type=float, default=ACK_TIMEOUT_S, metavar="S",
+                        help="at the end, wait at most S seconds for reliable subscribers to "
+                             "acknowledge "
+                             f"(Fast DDS learns of acks on its heartbeat, up to 3 s; "
+                             f"default {ACK_TIMEOUT_S:g})")
     parser.add_argument("--quiet", action="store_true", help="print only errors")
     args = parser.parse_args(argv)
     if args.rate < 0.0:
         parser.error(f"--rate must be >= 0 (0 = as fast as possible), got {args.rate}")
+    if args.ack_timeout < 0.0:
+        parser.error(f"--ack-timeout must be >= 0, got {args.ack_timeout}")
     if args.queue_depth < 1:
         parser.error(f"--queue-depth must be >= 1, got {args.queue_depth}")
     return args
@@ -210,8 +218,8 @@ def main(argv: list[str] | None = None) -> int:
             player.play_once()
             if not args.loop:
                 break
-        if not player.wait_for_acknowledgements():
-            log(f"replay: not every reliable message was acknowledged within {ACK_TIMEOUT_S:g} s")
+        if not player.wait_for_acknowledgements(args.ack_timeout):
+            log(f"replay: not every reliable message was acknowledged within {args.ack_timeout:g} s")
     except ValueError as err:
         print(f"fdwev-replay: {err}", file=sys.stderr)
         code = 2
