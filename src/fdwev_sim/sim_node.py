@@ -197,7 +197,7 @@ class SimNode(Node):
                 self._got_first_command = True
                 self._last_command_wall = now
             else:
-                self._log_rejection(reason)
+                self._log_rejection(self._runner.sim_time_s, reason)
             return
         stamp = stamp_to_ns(msg.header.stamp)
         outcome = self._runner.offer_command(stamp, steer, torque)
@@ -209,7 +209,7 @@ class SimNode(Node):
                 )
             return  # an answer to a re-sent, already advanced step: nothing to do
         if outcome is CommandOutcome.REJECTED:
-            self._log_rejection(self._runner.last_rejection or "")
+            self._log_rejection(stamp / NS_PER_S, self._runner.last_rejection or "")
         self._got_first_command = True
         self._after_advance(now)
 
@@ -338,9 +338,9 @@ class SimNode(Node):
         wall = time.monotonic() - self._run_wall_start
         return (self._runner.sim_time_s - self._run_sim_start) / wall if wall > 0.0 else 0.0
 
-    def _log_rejection(self, reason: str) -> None:
+    def _log_rejection(self, stamp_s: float, reason: str) -> None:
         self.get_logger().error(
-            f"rejected WheelCommand at {self._runner.sim_time_s:.3f} s: {reason}; "
+            f"rejected WheelCommand at {stamp_s:.3f} s: {reason}; "
             "holding the last valid command"
         )
 
