@@ -1,0 +1,325 @@
+"""Planner node: the scenario in, the reference path and trajectory out (paper, section 3).
+
+Parameters: ``scenario`` (name under config/scenarios or a file), ``set_speed_kmh`` (0: the
+scenario's), ``vehicle_file`` ('' : config/vehicle.yaml), ``frame_id``, and every tunable of the
+planner cores as ``apf.*``, ``smoothing.*``, ``speed.*`` and ``planner.*`` (defaults from the
+cores' config dataclasses; ranges checked, invalid values rejected with a reason).
+
+Topics (planner outputs are reliable + transient local, depth 1, so late joiners get them):
+
+* publishes ``/planning/path`` (nav_msgs/Path), ``/planning/trajectory``
+  (fdwev_msgs/ReferenceTrajectory), ``/planning/obstacles`` (fdwev_msgs/ObstacleArray),
+  ``/planning/obstacle_markers`` (visualization_msgs/MarkerArray: obstacles and their inflated
+  circles), and ``/diagnostics`` (status ``fdwev_planner: plan``, after every plan and at 1 Hz);
+* subscribes ``/planning/goal`` (geometry_msgs/PoseStamped: replan to this goal) and
+  ``/planning/obstacle_updates`` (fdwev_msgs/ObstacleArray: replace the obstacle set, replan).
+
+Replans also after a parameter change. A failed plan is reported on /diagnostics (ERROR, with
+the reason) and the last valid path stays published. Replans start from the scenario's start
+pose: the node does not subscribe to odometry, so it never counts towards the sim's start-up
+subscriber quorum (docs/ARCHITECTURE.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fdwev_msgs.msg import Obstacle, ObstacleArray, ReferenceTrajectory
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker, MarkerArray
+
+from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
+from fdwev_common.vehicle_params import load_vehicle_params
+from fdwev_control.node_support import config_from_values, config_specs, diagnostic
+from fdwev_msgs_py.conversions import trajectory_to_msg
+from fdwev_planning.apf import METHODS, ApfConfig
+from fdwev_planning.planner import PlannerConfig, PlanResult, inflation_radius_m, plan
+from fdwev_planning.smoothing import SmoothingConfig
+from fdwev_planning.speed_profile import SpeedProfileConfig
+
+STATUS_NAME = "fdwev_planner: plan"
+
+#: {field: (description, min, max)} per core config; declared as ``<prefix>.<field>``.
+APF_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
+    "attractive_gain": ("zeta: attractive force gain", 1e-6, 1e6),
+    "attractive_conic_distance_m": ("d*: beyond it the attraction has constant magnitude [m]", 1e-3, 1e4),
+    "repulsive_gain": ("eta: repulsive force gain (the improved field carries d_goal^2)", 1e-9, 1e6),
+    "influence_range_m": ("Q*: obstacle influence range beyond the inflated circle [m]", 1e-2, 1e3),
+    "reform_blend_deg": ("angle band over which F_rep1 turns to the tangent (0: abrupt) [deg]", 0.0, 90.0),
+    "step_m": ("fixed APF step [m]", 1e-3, 10.0),
+    "goal_tolerance_m": ("the APF walk has arrived within this distance of the goal [m]", 1e-3, 50.0),
+    "max_iterations": ("bound on APF steps", 2, 1_000_000),
+    "stagnation_window": ("steps without a new closest approach that count as stagnation", 2, 100_000),
+    "stagnation_progress_m": ("improvement that counts as a new closest approach [m]", 1e-6, 10.0),
+    "oscillation_window": ("steps over which oscillation is checked", 2, 100_000),
+    "oscillation_ratio": ("net displacement / distance walked below which the walk oscillates", 1e-3, 1.0),
+    "escape_enabled": ("boundary-following escape from local minima (improved method)", None, None),
+    "follow_distance_m": ("distance kept from the inflated circles while escaping [m]", 1e-2, 50.0),
+    "max_escapes": ("bound on escapes per plan", 0, 1000),
+}
+SMOOTHING_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
+    "fit_spacing_m": ("spacing of the spline samples the quintic windows are fitted to [m]", 0.05, 20.0),
+    "window_points": ("points per quintic window (paper: 10)", 7, 1000),
+    "resample_step_m": ("arc-length step of the output path [m]", 0.01, 10.0),
+}
+SPEED_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
+    "curve_speed_factor": ("lambda_d of the curve speed limit (paper: 0.65)", 1e-3, 2.0),
+    "linear_tyre_lateral_accel_g": ("tyre-linear lateral acceleration limit (paper: 0.4) [g]", 1e-3, 2.0),
+    "max_acceleration_mps2": ("acceleration limit of the forward pass [m/s^2]", 1e-3, 20.0),
+    "max_deceleration_mps2": ("deceleration limit of the backward pass [m/s^2]", 1e-3, 20.0),
+    "min_start_speed_mps": ("reference speed of the first point from standstill [m/s]", 1e-3, 50.0),
+}
+PLANNER_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
+    "safety_margin_m": ("added to the vehicle radius when inflating obstacles [m]", 0.0, 50.0),
+    "vehicle_radius_m": ("vehicle circle radius for inflation; 0: from the vehicle file [m]", 0.0, 50.0),
+    "min_turn_radius_m": ("R_min; 0: wheelbase / tan(steering angle limit) [m]", 0.0, 1000.0),
+    "required_footprint_clearance_m": ("least body-to-obstacle gap of an accepted path [m]", 0.0, 50.0),
+    "fit_spacing_growth": ("fit-spacing factor per smoothing retry", 1.01, 10.0),
+    "max_fit_spacing_m": ("largest fit spacing tried [m]", 0.05, 50.0),
+}
+
+
+def _node_specs() -> list[ParamSpec]:
+    specs = [
+        ParamSpec("scenario", "park", "scenario name (config/scenarios/<name>.yaml) or file path"),
+        ParamSpec("set_speed_kmh", 0.0, "set speed V_set; 0 takes the scenario's [km/h]", 0.0, 200.0),
+        ParamSpec("vehicle_file", "", "vehicle parameter file; empty: config/vehicle.yaml"),
+        ParamSpec("frame_id", "map", "frame of the published path and obstacles"),
+        ParamSpec("apf.method", ApfConfig().method, "APF variant", choices=METHODS),
+    ]
+    specs += config_specs(ApfConfig, APF_PARAM_DOCS, "apf")
+    specs += config_specs(SmoothingConfig, SMOOTHING_PARAM_DOCS, "smoothing")
+    specs += config_specs(SpeedProfileConfig, SPEED_PARAM_DOCS, "speed")
+    specs += config_specs(PlannerConfig, PLANNER_PARAM_DOCS, "planner")
+    return specs
+
+
+def planner_config_from(values: dict[str, Any]) -> PlannerConfig:
+    """The PlannerConfig from parameter values; raises ValueError naming a bad field."""
+    base = config_from_values(PlannerConfig, values, "planner")
+    config = dataclasses.replace(
+        base,
+        apf=config_from_values(ApfConfig, values, "apf"),
+        smoothing=config_from_values(SmoothingConfig, values, "smoothing"),
+        speed=config_from_values(SpeedProfileConfig, values, "speed"),
+    )
+    config.validate()
+    return config
+
+
+def _latched_qos() -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def _quaternion_z_w(yaw: float) -> tuple[float, float]:
+    return math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner")
+        self._params = ParameterSet(self, _node_specs(), on_change=self._on_params_changed)
+        self._config = planner_config_from(self._params.values)
+        vehicle_file = self._params["vehicle_file"] or None
+        self._vehicle = load_vehicle_params(vehicle_file)
+        self._scenario = load_scenario(self._params["scenario"])
+        self._goal: Pose2D | None = None
+        self._obstacles: tuple[CircleObstacle, ...] | None = None
+        self._last_result: PlanResult | None = None
+        self._last_valid: PlanResult | None = None
+        self._plans = 0
+        self._failures = 0
+
+        latched = _latched_qos()
+        self._path_pub = self.create_publisher(Path, "/planning/path", latched)
+        self._trajectory_pub = self.create_publisher(ReferenceTrajectory, "/planning/trajectory", latched)
+        self._obstacles_pub = self.create_publisher(ObstacleArray, "/planning/obstacles", latched)
+        self._markers_pub = self.create_publisher(MarkerArray, "/planning/obstacle_markers", latched)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(PoseStamped, "/planning/goal", self._on_goal, 10)
+        self.create_subscription(ObstacleArray, "/planning/obstacle_updates", self._on_obstacles, 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._replan("start-up")
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def _on_params_changed(self, changes: dict[str, Any]) -> str | None:
+        values = {**self._params.values, **changes}
+        try:
+            config = planner_config_from(values)
+            scenario = load_scenario(values["scenario"]) if "scenario" in changes else self._scenario
+            vehicle = None
+            if "vehicle_file" in changes:
+                vehicle = load_vehicle_params(values["vehicle_file"] or None)
+        except ValueError as exc:
+            return str(exc)
+        self._config = config
+        if "scenario" in changes:
+            self._scenario, self._goal, self._obstacles = scenario, None, None
+        if vehicle is not None:
+            self._vehicle = vehicle
+        # Replan once the new values are stored (the callback runs before they are).
+        self._params.values.update(changes)
+        self._replan("parameter change: " + ", ".join(sorted(changes)))
+        return None
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        values = (p.x, p.y, q.x, q.y, q.z, q.w)
+        if not all(math.isfinite(v) for v in values):
+            self._report_bad_input("goal pose has non-finite fields; ignored")
+            return
+        frame = msg.header.frame_id or self._params["frame_id"]
+        if frame != self._params["frame_id"]:
+            expected = self._params["frame_id"]
+            self._report_bad_input(f"goal in frame '{frame}', expected '{expected}'; ignored")
+            return
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self._goal = Pose2D(p.x, p.y, yaw)
+        self._replan(f"new goal ({p.x:.2f}, {p.y:.2f})")
+
+    def _on_obstacles(self, msg: ObstacleArray) -> None:
+        obstacles = []
+        for i, o in enumerate(msg.obstacles):
+            finite = math.isfinite(o.x_m) and math.isfinite(o.y_m) and math.isfinite(o.radius_m)
+            if not finite or o.radius_m <= 0.0:
+                self._report_bad_input(
+                    f"obstacle_updates[{i}] ('{o.id}') has a non-finite field or a radius <= 0; ignored"
+                )
+                return
+            obstacles.append(CircleObstacle(o.id or f"obstacle_{i}", o.x_m, o.y_m, o.radius_m))
+        self._obstacles = tuple(obstacles)
+        self._replan(f"{len(obstacles)} new obstacles")
+
+    # -- planning --------------------------------------------------------------------------------
+    def _current_obstacles(self) -> tuple[CircleObstacle, ...]:
+        return self._scenario.obstacles if self._obstacles is None else self._obstacles
+
+    def _replan(self, why: str) -> None:
+        set_speed = self._params["set_speed_kmh"] or None
+        result = plan(
+            self._scenario, self._vehicle, self._config,
+            set_speed_kmh=set_speed, goal=self._goal, obstacles=self._current_obstacles(),
+        )
+        self._plans += 1
+        self._last_result = result
+        self._publish_obstacles()
+        if result.success:
+            self._last_valid = result
+            self._publish_path(result)
+            d = result.diagnostics
+            self.get_logger().info(
+                f"planned ({why}): {d.path_length_m:.1f} m, max curvature {d.max_abs_curvature_1pm:.3f} 1/m, "
+                f"min clearance {d.min_footprint_clearance_m:.2f} m, {d.total_ms:.1f} ms"
+            )
+        else:
+            self._failures += 1
+            kept = "keeping the last valid path" if self._last_valid is not None else "no valid path yet"
+            self.get_logger().error(f"planning failed ({why}): {result.reason}; {kept}")
+        self._publish_diagnostics()
+
+    # -- outputs ---------------------------------------------------------------------------------
+    def _publish_path(self, result: PlanResult) -> None:
+        assert result.path is not None
+        stamp = self.get_clock().now().to_msg()
+        frame = self._params["frame_id"]
+        self._trajectory_pub.publish(trajectory_to_msg(result.path, stamp, frame))
+        path_msg = Path()
+        path_msg.header.stamp = stamp
+        path_msg.header.frame_id = frame
+        poses = []
+        for x, y, yaw in zip(result.path.x, result.path.y, result.path.yaw, strict=True):
+            pose = PoseStamped()
+            pose.header = path_msg.header
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.z, pose.pose.orientation.w = _quaternion_z_w(float(yaw))
+            poses.append(pose)
+        path_msg.poses = poses
+        self._path_pub.publish(path_msg)
+
+    def _publish_obstacles(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        frame = self._params["frame_id"]
+        obstacles = self._current_obstacles()
+        array = ObstacleArray()
+        array.header.stamp, array.header.frame_id = stamp, frame
+        array.obstacles = [Obstacle(id=o.id, x_m=o.x_m, y_m=o.y_m, radius_m=o.radius_m) for o in obstacles]
+        self._obstacles_pub.publish(array)
+        inflation = inflation_radius_m(self._vehicle, self._config)
+        markers = MarkerArray()
+        clear = Marker(action=Marker.DELETEALL)
+        clear.header.frame_id = frame
+        markers.markers.append(clear)
+        for i, o in enumerate(obstacles):
+            layers = (("obstacles", o.radius_m, 1.5, 0.9), ("inflated", o.radius_m + inflation, 0.05, 0.25))
+            for ns, radius, height, alpha in layers:
+                m = Marker(ns=ns, id=i, type=Marker.CYLINDER, action=Marker.ADD)
+                m.header.stamp, m.header.frame_id = stamp, frame
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = o.x_m, o.y_m, 0.5 * height
+                m.pose.orientation.w = 1.0
+                m.scale.x = m.scale.y = 2.0 * radius
+                m.scale.z = height
+                m.color.r, m.color.g, m.color.b, m.color.a = 0.8, 0.2, 0.1, alpha
+                markers.markers.append(m)
+        self._markers_pub.publish(markers)
+
+    def _status_values(self) -> tuple[int, str, dict[str, str]]:
+        result = self._last_result
+        values = {"plans": str(self._plans), "failures": str(self._failures), "scenario": self._scenario.name}
+        if result is None:
+            return DiagnosticStatus.WARN, "not planned yet", values
+        for key, value in result.diagnostics.as_dict().items():
+            values[key] = f"{value:.4g}" if isinstance(value, float) else str(value)
+        values["have_valid_path"] = str(self._last_valid is not None)
+        if result.success:
+            return DiagnosticStatus.OK, "path valid", values
+        values["reason"] = result.reason
+        return DiagnosticStatus.ERROR, f"planning failed: {result.reason}", values
+
+    def _publish_diagnostics(self) -> None:
+        level, message, values = self._status_values()
+        self._diagnostics_pub.publish(
+            diagnostic(self.get_clock().now().to_msg(), STATUS_NAME, "planner", level, message, values)
+        )
+
+    def _report_bad_input(self, reason: str) -> None:
+        self.get_logger().error(reason)
+        self._diagnostics_pub.publish(
+            diagnostic(
+                self.get_clock().now().to_msg(), STATUS_NAME, "planner", DiagnosticStatus.WARN, reason,
+                {"plans": str(self._plans), "failures": str(self._failures)},
+            )
+        )
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # invalid parameter, scenario or vehicle file: say why, exit non-zero
+        print(f"fdwev_planner: {exc}", flush=True)
+        raise SystemExit(2) from exc
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
