@@ -128,8 +128,9 @@ def _quaternion_z_w(yaw: float) -> tuple[float, float]:
 
 
 class PlannerNode(Node):
-    def __init__(self) -> None:
-        super().__init__("planner")
+    def __init__(self, **kwargs: Any) -> None:
+        """``kwargs`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
+        super().__init__("planner", **kwargs)
         self._params = ParameterSet(self, _node_specs(), on_change=self._on_params_changed)
         self._config = planner_config_from(self._params.values)
         vehicle_file = self._params["vehicle_file"] or None

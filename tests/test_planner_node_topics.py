@@ -1,0 +1,121 @@
+"""Planner node: latched outputs for late joiners, goal replanning, bad input, parameter checks."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fdwev_msgs.msg import ObstacleArray, ReferenceTrajectory
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import MarkerArray
+
+from fdwev_common.scenario import load_scenario
+from fdwev_msgs_py.conversions import trajectory_from_msg
+from fdwev_planning.planner_node import STATUS_NAME, PlannerNode
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+class Listener:
+    def __init__(self, node) -> None:
+        self.trajectories: list[ReferenceTrajectory] = []
+        self.paths: list[Path] = []
+        self.obstacles: list[ObstacleArray] = []
+        self.markers: list[MarkerArray] = []
+        self.statuses: list[DiagnosticStatus] = []
+        trajectory_topic = "/planning/trajectory"
+        node.create_subscription(ReferenceTrajectory, trajectory_topic, self.trajectories.append, LATCHED)
+        node.create_subscription(Path, "/planning/path", self.paths.append, LATCHED)
+        node.create_subscription(ObstacleArray, "/planning/obstacles", self.obstacles.append, LATCHED)
+        node.create_subscription(MarkerArray, "/planning/obstacle_markers", self.markers.append, LATCHED)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.statuses += [s for s in msg.status if s.name == STATUS_NAME]
+
+
+def _goal(x: float, y: float) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = "map"
+    msg.pose.position.x, msg.pose.position.y = x, y
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def test_late_joiner_gets_the_plan_and_goals_replan_or_fail_cleanly(ros_graph, node_process) -> None:
+    planner = node_process(
+        "fdwev_planning.planner_node", ["-p", "scenario:=short", "-p", "set_speed_kmh:=30.0"]
+    )
+    probe = ros_graph.node("planner_probe")
+    # Wait for the node to be up, then join late: the latched outputs must still arrive.
+    ros_graph.spin_until(lambda: probe.count_publishers("/planning/trajectory") > 0, 20.0, "planner to start")
+    listener = Listener(probe)
+    ros_graph.spin_until(
+        lambda: listener.trajectories and listener.paths and listener.obstacles and listener.markers,
+        10.0, "latched planner outputs",
+    )
+    scenario = load_scenario("short")
+    first = trajectory_from_msg(listener.trajectories[-1])
+    assert listener.trajectories[-1].header.frame_id == "map"
+    assert math.dist((first.x[-1], first.y[-1]), (scenario.goal.x_m, scenario.goal.y_m)) < 1e-6
+    assert all(v > 0.0 for v in first.speed[:-1]) and first.speed[-1] == 0.0
+    assert len(listener.paths[-1].poses) == len(first)
+    assert {o.id for o in listener.obstacles[-1].obstacles} == {o.id for o in scenario.obstacles}
+    assert len(listener.markers[-1].markers) == 1 + 2 * len(scenario.obstacles)
+
+    # A goal inside an obstacle: ERROR on /diagnostics, the last valid path stays, the node lives.
+    publisher = probe.create_publisher(PoseStamped, "/planning/goal", 10)
+    ros_graph.spin_until(lambda: publisher.get_subscription_count() > 0, 10.0, "goal subscription")
+    van = next(o for o in scenario.obstacles if o.id == "parked_van")
+    count = len(listener.trajectories)
+    publisher.publish(_goal(van.x_m, van.y_m))
+    ros_graph.spin_until(
+        lambda: any(s.level == DiagnosticStatus.ERROR for s in listener.statuses), 10.0, "failure status"
+    )
+    error = next(s for s in listener.statuses if s.level == DiagnosticStatus.ERROR)
+    assert "parked_van" in error.message and "goal" in error.message
+    ros_graph.spin_for(0.3)
+    assert len(listener.trajectories) == count and planner.alive()
+
+    # A valid goal: a new trajectory ending there.
+    publisher.publish(_goal(50.0, 24.0))
+    ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "replanned trajectory")
+    replanned = trajectory_from_msg(listener.trajectories[-1])
+    assert math.dist((replanned.x[-1], replanned.y[-1]), (50.0, 24.0)) < 1e-6
+
+    # A second late joiner sees the replanned path, not the first.
+    late = Listener(ros_graph.node("late_probe"))
+    ros_graph.spin_until(lambda: late.trajectories, 10.0, "latched replanned trajectory")
+    assert trajectory_from_msg(late.trajectories[-1]).length_m == pytest.approx(replanned.length_m)
+    assert planner.alive()
+
+
+def test_parameters_are_declared_checked_and_replan(ros_graph) -> None:
+    node = ros_graph.add(PlannerNode(context=ros_graph.context, parameter_overrides=[
+        Parameter("scenario", value="short"),
+    ]))
+    for name in ("apf.repulsive_gain", "apf.influence_range_m", "apf.step_m", "apf.goal_tolerance_m",
+                 "speed.curve_speed_factor", "speed.max_deceleration_mps2", "smoothing.window_points",
+                 "smoothing.resample_step_m", "planner.safety_margin_m"):
+        assert node.has_parameter(name), name
+        assert node.describe_parameter(name).description
+    assert node.get_parameter("speed.curve_speed_factor").value == pytest.approx(0.65)
+    assert node.get_parameter("smoothing.window_points").value == 10
+    rejected = node.set_parameters([Parameter("apf.step_m", value=-0.5)])[0]
+    assert not rejected.successful and "apf.step_m" in rejected.reason
+    inconsistent = node.set_parameters([Parameter("apf.goal_tolerance_m", value=0.1)])[0]
+    assert not inconsistent.successful and "goal_tolerance_m" in inconsistent.reason
+    missing = node.set_parameters([Parameter("scenario", value="no_such_park")])[0]
+    assert not missing.successful and "no_such_park" in missing.reason
+    listener = Listener(ros_graph.node("param_probe"))
+    ros_graph.spin_until(lambda: listener.trajectories, 10.0, "first trajectory")
+    assert node.set_parameters([Parameter("set_speed_kmh", value=20.0)])[0].successful
+    ros_graph.spin_until(lambda: len(listener.trajectories) > 1, 10.0, "replanned trajectory")
+    assert max(trajectory_from_msg(listener.trajectories[-1]).speed) <= 20.0 / 3.6 + 1e-9
