@@ -9,8 +9,9 @@
     fdwev param get NODE NAME
     fdwev param set NODE NAME VALUE            VALUE is parsed as YAML, like ros2 param set
 
-Discovery has no daemon here: each command waits until the graph it needs is seen, at most
-``--timeout`` seconds (default 3). Exit status: 0 on success; 1 when a topic, node or parameter
+Discovery has no daemon here: each command waits until the graph it needs is seen (a named
+topic or node, or for lists a graph unchanged for 0.5 s), at most ``--timeout`` seconds
+(default 3). Exit status: 0 on success; 1 when a topic, node or parameter
 is unknown (the available ones are listed), a service does not answer, or a parameter change
 is refused (the node's reason is printed); 2 on bad arguments.
 """
@@ -29,8 +30,7 @@ from typing import Any
 
 import yaml
 
-DISCOVERY_SETTLE_S = 0.3  # the graph counts as discovered once unchanged this long
-DISCOVERY_MIN_S = 0.5
+DISCOVERY_SETTLE_S = 0.5  # the graph counts as discovered once unchanged this long
 
 
 class CliError(Exception):
@@ -80,16 +80,19 @@ class GraphProbe:
         return True
 
     def settled_graph(self) -> None:
-        """Spin until discovery has settled (graph unchanged for a while) or the timeout."""
+        """Spin until discovery has settled or the timeout: at least one other node seen and the
+        graph then unchanged for DISCOVERY_SETTLE_S (Fast DDS finds a participant after 0.1 s to
+        1.5 s here, so a fixed short spin would list a partial graph)."""
         last: Any = None
         stable_since = time.monotonic()
         deadline = self.started + self.timeout_s
         while time.monotonic() < deadline:
-            snapshot = (sorted(self.node.get_topic_names_and_types()), sorted(self.node_names()))
+            nodes = self.node_names()
+            snapshot = (sorted(self.node.get_topic_names_and_types()), nodes)
             now = time.monotonic()
             if snapshot != last:
                 last, stable_since = snapshot, now
-            elif now - stable_since >= DISCOVERY_SETTLE_S and now - self.started >= DISCOVERY_MIN_S:
+            elif nodes and now - stable_since >= DISCOVERY_SETTLE_S:
                 return
             self.executor.spin_once(timeout_sec=0.05)
 
