@@ -25,16 +25,19 @@ RECORDER = "fdwev_tools.recorder_node"
 
 
 # -- publisher process ------------------------------------------------------------------------
-def run_publisher(count: int, period_s: float) -> None:
+def run_publisher(count: int, period_s: float, with_clock: bool = False) -> None:
     """A latched ReferenceTrajectory, then ``count`` WheelCommand + ControllerStatus messages
-    (stamp i, torque i) once the recorder subscribed; then spin until stopped."""
+    (stamp i, torque i) once the recorder subscribed, each after a /clock of 10 ms * (i + 1) if
+    ``with_clock``; then spin until stopped."""
     import rclpy
     from fdwev_msgs.msg import ControllerStatus, ReferenceTrajectory, TrajectoryPoint, WheelCommand
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
 
     rclpy.init()
     node = Node("test_stream_publisher")
+    clock = node.create_publisher(Clock, "/clock", 10) if with_clock else None
     latched_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
     latched = node.create_publisher(ReferenceTrajectory, LATCHED_TOPIC, latched_qos)
@@ -45,10 +48,15 @@ def run_publisher(count: int, period_s: float) -> None:
     wheel = node.create_publisher(WheelCommand, STREAM_TOPIC, 10)
     status = node.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
     try:
-        while wheel.get_subscription_count() == 0 or status.get_subscription_count() == 0:
+        while wheel.get_subscription_count() == 0 or status.get_subscription_count() == 0 or (
+                clock is not None and clock.get_subscription_count() < 2):  # raw + time source
             rclpy.spin_once(node, timeout_sec=0.02)
         print("subscribed", flush=True)
         for i in range(count):
+            if clock is not None:
+                tick = Clock()
+                tick.clock.nanosec = 10_000_000 * (i + 1)
+                clock.publish(tick)
             msg = WheelCommand()
             msg.header.stamp.sec = i
             msg.torque_nm = [float(i)] * 4
@@ -65,10 +73,10 @@ def run_publisher(count: int, period_s: float) -> None:
 
 
 @contextlib.contextmanager
-def publisher_process(tmp_path: Path, count: int, period_s: float):
+def publisher_process(tmp_path: Path, count: int, period_s: float, with_clock: bool = False):
     log_path = tmp_path / "publisher.log"
     with open(log_path, "wb") as log:
-        proc = subprocess.Popen([sys.executable, __file__, str(count), str(period_s)],
+        proc = subprocess.Popen([sys.executable, __file__, str(count), str(period_s), str(int(with_clock))],
                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         yield proc, log_path
@@ -159,6 +167,26 @@ def test_clean_stop_keeps_every_published_message(ros_graph, node_process, tmp_p
     assert len(meta["relative_file_paths"]) >= 1
 
 
+def test_log_times_follow_sim_time(ros_graph, node_process, tmp_path: Path) -> None:
+    count = 30
+    bag = tmp_path / "bag"
+    recorder = node_process(RECORDER, [*recorder_args(bag), "-p", "use_sim_time:=true"])
+    status = RecorderStatus(ros_graph)
+    with publisher_process(tmp_path, count, 0.01, with_clock=True) as (_proc, log):
+        ros_graph.spin_until(lambda: f"published {count}" in log.read_text(), 30.0, "the publisher")
+        ros_graph.spin_until(lambda: status.count(STREAM_TOPIC) == count and status.count("/clock") == count,
+                             15.0, "the recorder to report every message")
+        assert recorder.stop() == 0
+    topics = read_bag(bag)
+    clock_ns = [10_000_000 * (i + 1) for i in range(count)]
+    assert [t for t, _ in topics["/clock"]] == clock_ns  # a /clock is logged at the time it carries
+    for i, (t, msg) in enumerate(topics[STREAM_TOPIC]):
+        assert msg.header.stamp.sec == i
+        # Received after /clock i+1 was sent: logged at that sim time (or the one before, if the
+        # two subscriptions were served in the other order), never at a wall-clock time.
+        assert clock_ns[max(0, i - 1)] <= t <= clock_ns[i], (i, t)
+
+
 def test_sigkill_leaves_the_closed_splits_readable(ros_graph, node_process, tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     recorder = node_process(RECORDER, recorder_args(bag, split_period_s=0.25))
@@ -195,4 +223,21 @@ def test_existing_bag_folder_is_refused_with_a_clear_error(tmp_path: Path) -> No
 
 
 if __name__ == "__main__":
-    run_publisher(int(sys.argv[1]), float(sys.argv[2]))
+    run_publisher(int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1")
+
+
+def test_late_publisher_with_weaker_qos_is_reported(ros_graph, node_process, tmp_path: Path) -> None:
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    node = ros_graph.node("late_publishers")
+    latched = node.create_publisher(String, "/test/latched_text", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched.publish(String(data="first"))
+    recorder = node_process(RECORDER, recorder_args(tmp_path / "bag"))
+    status = RecorderStatus(ros_graph)
+    ros_graph.spin_until(lambda: status.count("/test/latched_text") == 1, 20.0, "the latched message")
+    node.create_publisher(String, "/test/latched_text", 10)  # volatile: cannot reach the recorder
+    ros_graph.spin_until(lambda: "appeared later with a QoS weaker" in recorder.output(), 10.0,
+                         "the recorder's warning")
+    assert "/late_publishers" in recorder.output()

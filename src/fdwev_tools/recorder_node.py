@@ -7,6 +7,10 @@ topic has a publisher, with a QoS matching its publishers (transient local where
 so the planner's latched outputs reach a recorder that started late); their offered QoS profiles
 are stored in the bag so that a replay publishes with the same durability and reliability.
 
+Limitation: a subscription's QoS is fixed when it is made; a publisher that appears later with
+a weaker QoS (volatile on a latched topic, best effort on a reliable one) does not connect, which
+the recorder logs as a warning.
+
 Log times come from the node clock, i.e. sim time under ``use_sim_time`` (a ``/clock`` message is
 logged at the time it carries), so a replay follows sim time.
 
@@ -32,12 +36,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_tools.bag_io import COMPRESSIONS, BagError, SplitBagWriter, TypeCatalogue
-from fdwev_tools.graph_util import matching_qos, message_class, qos_to_bag
+from fdwev_tools.graph_util import describe_qos, matching_qos, message_class, qos_to_bag
 
 NODE_NAME = "recorder"
 STATUS_NAME = "fdwev_recorder: bag"
@@ -104,6 +109,7 @@ class RecorderNode(Node):
         self._excluded = set(self.params["exclude_topics"])
         self._subscribed: dict[str, Any] = {}
         self._skipped: dict[str, str] = {}
+        self._qos_warned: set[str] = set()
         self._latest_clock_ns = 0
         self._closed = False
         # Wall-clock timers: discovery, splits and reports must run before /clock exists too.
@@ -139,9 +145,30 @@ class RecorderNode(Node):
             candidates += sorted(t for t in graph if t not in self._wanted)
         candidates.sort(key=lambda t: t in START_GATE_TOPICS)  # stable: gate topics last
         for topic in candidates:
-            if topic in self._subscribed or topic in self._excluded or topic in self._skipped:
-                continue
-            self._subscribe(topic, graph[topic])
+            if topic in self._subscribed:
+                self._check_late_publishers(topic)
+            elif topic not in self._excluded and topic not in self._skipped:
+                self._subscribe(topic, graph[topic])
+
+    def _check_late_publishers(self, topic: str) -> None:
+        """Warn (once per topic) when a publisher that appeared later offers a weaker QoS than the
+        subscription was made for: DDS does not connect them, so its messages are not recorded."""
+        if topic in self._qos_warned:
+            return
+        qos = self._subscribed[topic].qos_profile
+        weaker = [
+            p for p in self.get_publishers_info_by_topic(topic)
+            if (qos.reliability == ReliabilityPolicy.RELIABLE
+                and p.qos_profile.reliability != ReliabilityPolicy.RELIABLE)
+            or (qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                and p.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+        ]
+        if weaker:
+            self._qos_warned.add(topic)
+            names = ", ".join(sorted({f"{p.node_namespace.rstrip('/')}/{p.node_name}" for p in weaker}))
+            self.get_logger().warning(
+                f"{topic}: publisher(s) {names} appeared later with a QoS weaker than the recorder's "
+                f"subscription ({describe_qos(qos)}); their messages are not recorded")
 
     def _subscribe(self, topic: str, types: list[str]) -> None:
         if len(types) != 1:
