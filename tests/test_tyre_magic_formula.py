@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fdwev_common.vehicle_params import load_vehicle_params, tyre_cornering_stiffness_npr
-from fdwev_sim.tyre import MagicFormulaTyre, tyre_forces
+from fdwev_sim.tyre import MagicFormulaTyre
 
 VEHICLE = load_vehicle_params()
 TYRE = MagicFormulaTyre(VEHICLE.tyre)
@@ -75,11 +75,36 @@ def test_unloaded_tyre_gives_no_force_and_no_nan() -> None:
     assert np.all(fx == 0.0) and np.all(fy == 0.0)
 
 
-def test_compiled_and_plain_numpy_versions_agree() -> None:
+def test_forces_match_the_documented_mf52_formulas() -> None:
+    """An independent numpy transcription of the module docstring's equations."""
+    t = VEHICLE.tyre
     rng = np.random.default_rng(3)
-    fz = rng.uniform(500, 8000, 4)
-    kappa = rng.uniform(-0.5, 0.5, 4)
-    alpha = rng.uniform(-0.3, 0.3, 4)
-    compiled = tyre_forces(fz, kappa, alpha, 0.85, TYRE.coeffs)
-    plain = tyre_forces.py_func(fz, kappa, alpha, 0.85, TYRE.coeffs)
-    np.testing.assert_allclose(compiled, plain, rtol=1e-12)
+    fz = rng.uniform(500, 8000, 50)
+    kappa = rng.uniform(-0.5, 0.5, 50)
+    alpha = rng.uniform(-0.3, 0.3, 50)
+    mu = 0.85
+    s_a = np.tan(alpha)
+    peak = mu * fz * (1 + t.peak_load_sensitivity * (fz / t.nominal_load_n - 1))
+    k_y = (
+        t.cornering_stiffness_factor
+        * t.nominal_load_n
+        * np.sin(2 * np.arctan(fz / (t.cornering_stiffness_load_factor * t.nominal_load_n)))
+    )
+    b_y = k_y / (t.lateral_shape_factor * peak)
+
+    def mf(b: float, c: float, e: float, s: np.ndarray) -> np.ndarray:
+        return peak * np.sin(c * np.arctan(b * s - e * (b * s - np.arctan(b * s))))
+
+    fx0 = mf(
+        t.longitudinal_stiffness_factor, t.longitudinal_shape_factor, t.longitudinal_curvature_factor, kappa
+    )
+    fy0 = mf(b_y, t.lateral_shape_factor, t.lateral_curvature_factor, s_a)
+    g_xa = np.cos(
+        t.combined_x_rcx1 * np.arctan(t.combined_x_rbx1 * np.cos(np.arctan(t.combined_x_rbx2 * kappa)) * s_a)
+    )
+    g_yk = np.cos(
+        t.combined_y_rcy1 * np.arctan(t.combined_y_rby1 * np.cos(np.arctan(t.combined_y_rby2 * s_a)) * kappa)
+    )
+    fx, fy = TYRE.forces(fz, kappa, alpha, mu)
+    np.testing.assert_allclose(fx, g_xa * fx0, rtol=1e-10)
+    np.testing.assert_allclose(fy, g_yk * fy0, rtol=1e-10)

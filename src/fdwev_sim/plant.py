@@ -4,7 +4,7 @@ States (20): the planar chassis ``X, Y, yaw`` (``map``), ``v_x, v_y, yaw rate`` 
 REP-103), two load-transfer accelerations, and per wheel (order FL, FR, RL, RR) the spin speed,
 the actual steering angle and the delivered motor torque state.
 
-Physics per wheel (all vectorised over the four wheels):
+Physics per wheel (one compiled pass over the four wheels per derivative evaluation):
 
 * Magic Formula tyre with combined slip and load sensitivity (:mod:`fdwev_sim.tyre`).
 * Quasi-static longitudinal and lateral load transfer ``dFz = m a h / L`` and ``m a h / t``. The
@@ -19,8 +19,8 @@ Physics per wheel (all vectorised over the four wheels):
 * Motor: the command is clipped to the torque limit, then followed by a first-order lag; the
   delivered torque is further limited by the power limit ``|T| <= P / |omega|``.
 
-Low speed. The slip ratio ``(omega r - v_x) / max(|v_x|, v_floor)`` and the slip angle
-``-atan(v_y / max(|v_x|, v_floor,lat))`` never divide by ~0. The wheel-spin mode has the stiffness
+Low speed. The slip ratio ``(omega r - v_x) / max(|v_x|, v_floor)`` and the lateral slip
+``tan(alpha) = -v_y / max(|v_x|, v_floor,lat)`` never divide by ~0. The wheel-spin mode has the stiffness
 ``r^2 K_kappa / (J v)``; the floor is raised (``effective_slip_speed_floors``) to the speed at which
 the explicit RK4 step stays stable, so the plant is well-behaved at any speed. Below the floor the
 tyre acts as a linear damper on the slip speed, which is what makes braking to a stop settle
@@ -30,8 +30,7 @@ drives the vehicle backwards. Reverse driving is not modelled.
 
 Integration: fixed-step RK4 at ``integration_rate_hz`` (>= 500 Hz), independent of the control
 period; commands are held over a call to :meth:`VehiclePlant.advance`. The derivative and the RK4
-loop are compiled with numba (the pure-numpy equivalents measured about 30x too slow, see
-``scripts/bench_plant``).
+loop are compiled with numba (``scripts/bench_plant`` prints the plain-Python figure too).
 """
 
 from __future__ import annotations
@@ -44,17 +43,25 @@ from numba import njit
 
 from fdwev_common.scenario import Pose2D
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams, tyre_cornering_stiffness_npr
-from fdwev_sim.tyre import pack_tyre_coefficients, peak_force_n, tyre_forces
+from fdwev_sim.tyre import combined_slip_forces, pack_tyre_coefficients, peak_force
 
 N_WHEELS = 4
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
 
 # -- state layout -----------------------------------------------------------------------------------
 X, Y, YAW, VX, VY, YAW_RATE, AX_LAGGED, AY_LAGGED = range(8)
-OMEGA = slice(8, 12)
-STEER = slice(12, 16)
-TORQUE = slice(16, 20)
+OMEGA_0, STEER_0, TORQUE_0 = 8, 12, 16
+OMEGA = slice(OMEGA_0, OMEGA_0 + 4)
+STEER = slice(STEER_0, STEER_0 + 4)
+TORQUE = slice(TORQUE_0, TORQUE_0 + 4)
 N_STATES = 20
+
+# -- rows of the per-wheel quantities computed in each derivative evaluation ----------------------------
+(
+    Q_LOAD, Q_SLIP_RATIO, Q_TAN_SLIP_ANGLE, Q_FX, Q_FY, Q_FX_BODY, Q_FY_BODY, Q_DELIVERED,
+    Q_ROLLING_MOMENT,
+) = range(9)
+N_WHEEL_ROWS = 9
 
 # -- packed parameter vector (numba takes arrays, not dataclasses) -----------------------------------
 (
@@ -131,58 +138,58 @@ class CommandLimits:
 @njit(cache=True)
 def _wheel_quantities(
     state: np.ndarray, mu: float, p: np.ndarray, wheels: np.ndarray, tyre: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """Loads, slips, tyre forces (wheel and body frame), delivered torque, rolling moment."""
-    vx = state[VX]
-    vy = state[VY]
-    yaw_rate = state[YAW_RATE]
-    omega = state[8:12]
-    steer = state[12:16]
-    torque_state = state[16:20]
+) -> np.ndarray:
+    """Rows Q_* (loads, slips, tyre forces in wheel and body frame, torques) for the four wheels.
 
+    One compiled pass over the wheels (a loop, not numpy array expressions: inside numba each
+    array expression allocates, and the loop measured 4x faster).
+    """
+    q = np.empty((N_WHEEL_ROWS, N_WHEELS))
     # Quasi-static load transfer from the lagged body accelerations.
     longitudinal = p[P_MASS] * state[AX_LAGGED] * p[P_CG_HEIGHT] / p[P_WHEELBASE]
     lateral = p[P_MASS] * state[AY_LAGGED] * p[P_CG_HEIGHT] / p[P_TRACK]
-    normal_load = np.maximum(
-        wheels[W_STATIC_LOAD] + longitudinal * wheels[W_LONG_TRANSFER] + lateral * wheels[W_LAT_TRANSFER], 0.0
-    )
+    radius = p[P_WHEEL_RADIUS]
+    for i in range(N_WHEELS):
+        transfer = longitudinal * wheels[W_LONG_TRANSFER, i] + lateral * wheels[W_LAT_TRANSFER, i]
+        load = max(wheels[W_STATIC_LOAD, i] + transfer, 0.0)
+        # Wheel-centre velocity in the body frame, then in the wheel frame.
+        vx_body = state[VX] - state[YAW_RATE] * wheels[W_Y, i]
+        vy_body = state[VY] + state[YAW_RATE] * wheels[W_X, i]
+        cos_s = math.cos(state[STEER_0 + i])
+        sin_s = math.sin(state[STEER_0 + i])
+        vx_wheel = vx_body * cos_s + vy_body * sin_s
+        vy_wheel = -vx_body * sin_s + vy_body * cos_s
+        speed = abs(vx_wheel)
+        omega = state[OMEGA_0 + i]
+        slip_ratio = (omega * radius - vx_wheel) / max(speed, p[P_FLOOR_LONG])
+        tan_slip_angle = -vy_wheel / max(speed, p[P_FLOOR_LAT])
+        fx, fy = combined_slip_forces(load, slip_ratio, tan_slip_angle, mu, tyre)
 
-    # Wheel-centre velocity in the body frame, then in the wheel frame.
-    vx_body = vx - yaw_rate * wheels[W_Y]
-    vy_body = vy + yaw_rate * wheels[W_X]
-    cos_s = np.cos(steer)
-    sin_s = np.sin(steer)
-    vx_wheel = vx_body * cos_s + vy_body * sin_s
-    vy_wheel = -vx_body * sin_s + vy_body * cos_s
+        # Motor: power limit on the lagged torque; braking fades out at standstill (never reverses).
+        available = min(p[P_TORQUE_LIMIT], p[P_POWER_LIMIT] / max(abs(omega), 1e-6))
+        delivered = min(max(state[TORQUE_0 + i], -available), available)
+        rolling_direction = min(max(omega / p[P_STANDSTILL_OMEGA], -1.0), 1.0)
+        if delivered < 0.0:
+            delivered *= max(rolling_direction, 0.0)
 
-    speed = np.abs(vx_wheel)
-    slip_ratio = (omega * p[P_WHEEL_RADIUS] - vx_wheel) / np.maximum(speed, p[P_FLOOR_LONG])
-    slip_angle = -np.arctan(vy_wheel / np.maximum(speed, p[P_FLOOR_LAT]))
-
-    fx_wheel, fy_wheel = tyre_forces(normal_load, slip_ratio, slip_angle, mu, tyre)
-    fx_body = fx_wheel * cos_s - fy_wheel * sin_s
-    fy_body = fx_wheel * sin_s + fy_wheel * cos_s
-
-    # Motor: power limit on the lagged torque; braking fades out at standstill (never reverses).
-    available = np.minimum(p[P_TORQUE_LIMIT], p[P_POWER_LIMIT] / np.maximum(np.abs(omega), 1e-6))
-    delivered = np.minimum(np.maximum(torque_state, -available), available)
-    rolling_direction = np.minimum(np.maximum(omega * (1.0 / p[P_STANDSTILL_OMEGA]), -1.0), 1.0)
-    delivered = np.where(delivered < 0.0, delivered * np.maximum(rolling_direction, 0.0), delivered)
-    rolling_moment = (p[P_ROLLING] * p[P_WHEEL_RADIUS]) * normal_load * rolling_direction
-    return (
-        normal_load, slip_ratio, slip_angle, fx_wheel, fy_wheel, fx_body, fy_body, delivered,
-        rolling_moment,
-    )
+        q[Q_LOAD, i] = load
+        q[Q_SLIP_RATIO, i] = slip_ratio
+        q[Q_TAN_SLIP_ANGLE, i] = tan_slip_angle
+        q[Q_FX, i] = fx
+        q[Q_FY, i] = fy
+        q[Q_FX_BODY, i] = fx * cos_s - fy * sin_s
+        q[Q_FY_BODY, i] = fx * sin_s + fy * cos_s
+        q[Q_DELIVERED, i] = delivered
+        q[Q_ROLLING_MOMENT, i] = p[P_ROLLING] * radius * load * rolling_direction
+    return q
 
 
 @njit(cache=True)
-def _body_accelerations(
-    state: np.ndarray, fx_body: np.ndarray, fy_body: np.ndarray, p: np.ndarray
-) -> tuple[float, float]:
+def _body_accelerations(state: np.ndarray, q: np.ndarray, p: np.ndarray) -> tuple[float, float]:
     """a_x, a_y (body frame, from the force sums incl. aerodynamic drag)."""
     drag = p[P_DRAG] * state[VX] * abs(state[VX])
-    ax = (np.sum(fx_body) - drag) / p[P_MASS]
-    ay = np.sum(fy_body) / p[P_MASS]
+    ax = (q[Q_FX_BODY].sum() - drag) / p[P_MASS]
+    ay = q[Q_FY_BODY].sum() / p[P_MASS]
     return ax, ay
 
 
@@ -197,12 +204,8 @@ def _derivative(
     tyre: np.ndarray,
 ) -> np.ndarray:
     """d state / dt (the equations of the module docstring)."""
-    (
-        _load, _kappa, _alpha, fx_wheel, _fy_wheel, fx_body, fy_body, delivered, rolling_moment,
-    ) = _wheel_quantities(state, mu, p, wheels, tyre)
-    ax, ay = _body_accelerations(state, fx_body, fy_body, p)
-    yaw_moment = np.sum(wheels[W_X] * fy_body - wheels[W_Y] * fx_body)
-
+    q = _wheel_quantities(state, mu, p, wheels, tyre)
+    ax, ay = _body_accelerations(state, q, p)
     vx = state[VX]
     vy = state[VY]
     yaw_rate = state[YAW_RATE]
@@ -215,13 +218,18 @@ def _derivative(
     d[YAW] = yaw_rate
     d[VX] = ax + yaw_rate * vy
     d[VY] = ay - yaw_rate * vx
+    yaw_moment = 0.0
+    rate = p[P_STEER_RATE]
+    for i in range(N_WHEELS):
+        yaw_moment += wheels[W_X, i] * q[Q_FY_BODY, i] - wheels[W_Y, i] * q[Q_FX_BODY, i]
+        d[OMEGA_0 + i] = (
+            q[Q_DELIVERED, i] - p[P_WHEEL_RADIUS] * q[Q_FX, i] - q[Q_ROLLING_MOMENT, i]
+        ) / p[P_WHEEL_INERTIA]
+        d[STEER_0 + i] = min(max((steer_cmd[i] - state[STEER_0 + i]) / p[P_STEER_TAU], -rate), rate)
+        d[TORQUE_0 + i] = (torque_cmd[i] - state[TORQUE_0 + i]) / p[P_MOTOR_TAU]
     d[YAW_RATE] = yaw_moment / p[P_IZ]
     d[AX_LAGGED] = (ax - state[AX_LAGGED]) / p[P_LOAD_LAG]
     d[AY_LAGGED] = (ay - state[AY_LAGGED]) / p[P_LOAD_LAG]
-    d[8:12] = (delivered - p[P_WHEEL_RADIUS] * fx_wheel - rolling_moment) / p[P_WHEEL_INERTIA]
-    rate = p[P_STEER_RATE]
-    d[12:16] = np.minimum(np.maximum((steer_cmd - state[12:16]) / p[P_STEER_TAU], -rate), rate)
-    d[16:20] = (torque_cmd - state[16:20]) / p[P_MOTOR_TAU]
     return d
 
 
@@ -265,7 +273,7 @@ def effective_slip_speed_floors(vehicle: VehicleParams, config: PlantConfig) -> 
     dt = 1.0 / config.integration_rate_hz
     heavy_load = 0.5 * c.mass_kg * GRAVITY_MPS2
     tyre = pack_tyre_coefficients(vehicle.tyre)
-    peak = float(peak_force_n(np.array([heavy_load]), config.road_adhesion_mu, tyre)[0])
+    peak = peak_force(heavy_load, config.road_adhesion_mu, tyre)
     slip_stiffness = (
         vehicle.tyre.longitudinal_stiffness_factor * vehicle.tyre.longitudinal_shape_factor * peak
     )
@@ -433,8 +441,15 @@ class VehiclePlant:
     def outputs(self, state: np.ndarray | None = None) -> PlantOutputs:
         """Accelerations and per-wheel tyre quantities of ``state`` (default: the current state)."""
         x = self._state if state is None else np.ascontiguousarray(state, dtype=float)
-        load, kappa, alpha, fx_w, fy_w, fx_b, fy_b, delivered, _rolling = _wheel_quantities(
-            x, self.mu, self._params, self._wheels, self._tyre
+        q = _wheel_quantities(x, self.mu, self._params, self._wheels, self._tyre)
+        ax, ay = _body_accelerations(x, q, self._params)
+        return PlantOutputs(
+            longitudinal_acceleration_mps2=float(ax),
+            lateral_acceleration_mps2=float(ay),
+            normal_load_n=q[Q_LOAD].copy(),
+            longitudinal_slip=q[Q_SLIP_RATIO].copy(),
+            slip_angle_rad=np.arctan(q[Q_TAN_SLIP_ANGLE]),
+            longitudinal_force_n=q[Q_FX].copy(),
+            lateral_force_n=q[Q_FY].copy(),
+            delivered_torque_nm=q[Q_DELIVERED].copy(),
         )
-        ax, ay = _body_accelerations(x, fx_b, fy_b, self._params)
-        return PlantOutputs(float(ax), float(ay), load, kappa, alpha, fx_w, fy_w, delivered)

@@ -17,14 +17,18 @@ Combined slip (MF 5.2, section 4.3.2, shifts and ``E`` set to zero)::
     F_y = G_yk F_y0,  G_yk = cos(r_Cy1 atan(B_yk kappa)),  B_yk = r_By1 cos(atan(r_By2 alpha))
 
 Sign conventions: the slip ratio ``kappa`` is positive when driving; the slip angle ``alpha`` is
-positive when the tyre produces a force to the left (wheel frame, REP-103). Slip angles are used
-in radians where MF 5.2 uses tan(alpha); the two agree to 1% below 10 degrees.
+positive when the tyre produces a force to the left (wheel frame, REP-103). As in MF 5.2 the
+lateral slip the formulas take is ``tan(alpha)`` (= -v_y / |v_x|); the slope at zero is the same.
 
-The functions are written in the numpy subset that numba compiles: the plant's RK4 loop calls the
-compiled versions; ``.py_func`` gives the plain-numpy original (used by the tests as a cross-check).
+The formulas are written once, per tyre, as numba-compiled scalar functions; the plant's compiled
+RK4 loop calls them for each wheel. (Numpy array expressions over the four wheels were measured
+about 4x slower inside numba, because each allocates a temporary array.) ``.py_func`` of each
+function is the plain-Python original (the tests use it as a cross-check).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -75,66 +79,77 @@ def pack_tyre_coefficients(tyre: TyreParams) -> np.ndarray:
 
 
 @njit(cache=True)
-def _magic_formula(
-    stiffness_x_slip: np.ndarray, shape: float, peak: np.ndarray, curvature: float
-) -> np.ndarray:
+def _magic_formula(stiffness_x_slip: float, shape: float, peak: float, curvature: float) -> float:
     """D sin(C atan(B s - E (B s - atan(B s)))) with ``stiffness_x_slip`` = B s."""
-    return peak * np.sin(
-        shape * np.arctan(stiffness_x_slip - curvature * (stiffness_x_slip - np.arctan(stiffness_x_slip)))
-    )
+    x = stiffness_x_slip
+    return peak * math.sin(shape * math.atan(x - curvature * (x - math.atan(x))))
 
 
 @njit(cache=True)
-def _cos_c_atan(shape: float, z: np.ndarray) -> np.ndarray:
-    """cos(C atan(z)); for C = 1 the identity 1 / sqrt(1 + z^2) (the hot path: cheaper)."""
+def _combined_weight(
+    shape: float, stiffness: float, stiffness_slip_factor: float, slip: float, other_slip: float
+) -> float:
+    """G = cos(C atan(B s)), B = B_1 cos(atan(B_2 s_other)) (MF 5.2 weighting, no shift, E = 0).
+
+    Uses cos(atan(z)) = 1 / sqrt(1 + z^2): exact, and cheaper (for C = 1 throughout).
+    """
+    z = stiffness / math.sqrt(1.0 + (stiffness_slip_factor * other_slip) ** 2) * slip
     if shape == 1.0:
-        return 1.0 / np.sqrt(1.0 + z * z)
-    return np.cos(shape * np.arctan(z))
+        return 1.0 / math.sqrt(1.0 + z * z)
+    return math.cos(shape * math.atan(z))
 
 
 @njit(cache=True)
-def peak_force_n(normal_load_n: np.ndarray, mu: float, coeffs: np.ndarray) -> np.ndarray:
-    """D = mu F_z (1 + p_D dfz): the pure-slip peak force with load sensitivity [N]."""
-    load = np.maximum(normal_load_n, MIN_LOAD_N)
-    dfz = load / coeffs[NOMINAL_LOAD] - 1.0
-    return mu * load * (1.0 + coeffs[P_D] * dfz)
+def peak_force(normal_load_n: float, mu: float, coeffs: np.ndarray) -> float:
+    """D = mu F_z (1 + p_D dfz): the pure-slip peak force with load sensitivity [N]; 0 if lifted."""
+    if normal_load_n <= MIN_LOAD_N:
+        return 0.0
+    return mu * normal_load_n * (1.0 + coeffs[P_D] * (normal_load_n / coeffs[NOMINAL_LOAD] - 1.0))
 
 
 @njit(cache=True)
-def cornering_stiffness_npr(normal_load_n: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-    """K_y = pKy1 F_z0 sin(2 atan(F_z / (pKy2 F_z0))) [N/rad], the vehicle_params formula, vectorised."""
+def cornering_stiffness(normal_load_n: float, coeffs: np.ndarray) -> float:
+    """K_y = pKy1 F_z0 sin(2 atan(F_z / (pKy2 F_z0))) [N/rad], the vehicle_params formula."""
     fz0 = coeffs[NOMINAL_LOAD]
-    ratio = np.maximum(normal_load_n, MIN_LOAD_N) * (1.0 / (coeffs[P_KY2] * fz0))
+    ratio = max(normal_load_n, MIN_LOAD_N) / (coeffs[P_KY2] * fz0)
     # sin(2 atan(u)) = 2 u / (1 + u^2): the same value without two transcendental calls.
-    return (2.0 * coeffs[P_KY1] * fz0) * ratio / (1.0 + ratio * ratio)
+    return 2.0 * coeffs[P_KY1] * fz0 * ratio / (1.0 + ratio * ratio)
+
+
+@njit(cache=True)
+def combined_slip_forces(
+    normal_load_n: float, slip_ratio: float, tan_slip_angle: float, mu: float, coeffs: np.ndarray
+) -> tuple[float, float]:
+    """Longitudinal and lateral force [N] (wheel frame) of one tyre under combined slip.
+
+    ``tan_slip_angle`` is MF 5.2's lateral slip alpha* = tan(alpha) = -v_y / |v_x| (wheel frame).
+    A wheel without load produces no force.
+    """
+    peak = peak_force(normal_load_n, mu, coeffs)
+    if peak <= 0.0:
+        return 0.0, 0.0
+    fx_pure = _magic_formula(coeffs[B_X] * slip_ratio, coeffs[C_X], peak, coeffs[E_X])
+    lateral_stiffness = cornering_stiffness(normal_load_n, coeffs) / (coeffs[C_Y] * peak)  # B_y
+    fy_pure = _magic_formula(lateral_stiffness * tan_slip_angle, coeffs[C_Y], peak, coeffs[E_Y])
+    g_xa = _combined_weight(coeffs[R_CX1], coeffs[R_BX1], coeffs[R_BX2], tan_slip_angle, slip_ratio)
+    g_yk = _combined_weight(coeffs[R_CY1], coeffs[R_BY1], coeffs[R_BY2], slip_ratio, tan_slip_angle)
+    return g_xa * fx_pure, g_yk * fy_pure
 
 
 @njit(cache=True)
 def tyre_forces(
     normal_load_n: np.ndarray,
     slip_ratio: np.ndarray,
-    slip_angle_rad: np.ndarray,
+    tan_slip_angle: np.ndarray,
     mu: float,
     coeffs: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudinal and lateral tyre force [N] (wheel frame) under combined slip, per wheel.
-
-    All arrays have one entry per wheel; a wheel with no load produces no force.
-    """
-    # A lifted wheel (no load) gets a zero peak force and so produces no force.
-    peak = np.where(normal_load_n > MIN_LOAD_N, peak_force_n(normal_load_n, mu, coeffs), 0.0)
-    fx_pure = _magic_formula(coeffs[B_X] * slip_ratio, coeffs[C_X], peak, coeffs[E_X])
-    # B_y = K_y / (C_y D_y); the peak is never below mu MIN_LOAD_N (1 - |p_D|) where it divides.
-    lateral_stiffness = cornering_stiffness_npr(normal_load_n, coeffs) / (
-        coeffs[C_Y] * np.maximum(peak, mu * MIN_LOAD_N)
-    )
-    fy_pure = _magic_formula(lateral_stiffness * slip_angle_rad, coeffs[C_Y], peak, coeffs[E_Y])
-
-    b_xa = coeffs[R_BX1] * _cos_c_atan(1.0, coeffs[R_BX2] * slip_ratio)
-    g_xa = _cos_c_atan(coeffs[R_CX1], b_xa * slip_angle_rad)
-    b_yk = coeffs[R_BY1] * _cos_c_atan(1.0, coeffs[R_BY2] * slip_angle_rad)
-    g_yk = _cos_c_atan(coeffs[R_CY1], b_yk * slip_ratio)
-    return g_xa * fx_pure, g_yk * fy_pure
+    """:func:`combined_slip_forces` over arrays of equal length (e.g. the four wheels)."""
+    fx = np.empty(normal_load_n.size)
+    fy = np.empty(normal_load_n.size)
+    for i in range(normal_load_n.size):
+        fx[i], fy[i] = combined_slip_forces(normal_load_n[i], slip_ratio[i], tan_slip_angle[i], mu, coeffs)
+    return fx, fy
 
 
 class MagicFormulaTyre:
@@ -151,7 +166,7 @@ class MagicFormulaTyre:
         slip_angle_rad: np.ndarray | float,
         mu: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """F_x, F_y [N] for broadcastable inputs (converted to 1-D float arrays)."""
+        """F_x, F_y [N] for broadcastable inputs (converted to 1-D float arrays); angles in rad."""
         fz, kappa, alpha = np.broadcast_arrays(
             np.atleast_1d(np.asarray(normal_load_n, dtype=float)),
             np.atleast_1d(np.asarray(slip_ratio, dtype=float)),
@@ -160,10 +175,11 @@ class MagicFormulaTyre:
         return tyre_forces(
             np.ascontiguousarray(fz).ravel(),
             np.ascontiguousarray(kappa).ravel(),
-            np.ascontiguousarray(alpha).ravel(),
+            np.tan(np.ascontiguousarray(alpha).ravel()),
             float(mu),
             self.coeffs,
         )
 
     def peak_force_n(self, normal_load_n: np.ndarray | float, mu: float) -> np.ndarray:
-        return peak_force_n(np.atleast_1d(np.asarray(normal_load_n, dtype=float)), float(mu), self.coeffs)
+        loads = np.atleast_1d(np.asarray(normal_load_n, dtype=float))
+        return np.array([peak_force(float(load), float(mu), self.coeffs) for load in loads])
