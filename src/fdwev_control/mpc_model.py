@@ -1,0 +1,183 @@
+"""The MPC's prediction model: the paper's section-2 error model, discretised, rolled out.
+
+States ``x = [dy, y_dot, dphi, phi_dot]``, inputs ``u = [delta_f, phi_dot_des]`` and the weighted
+outputs ``[dy, dphi, y_L2slipcomp, phi_dot]`` come from
+:class:`fdwev_common.lateral_model.LinearBicycle` (its A, B, C, D); a fifth output, the front
+tyre slip angle ``alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x``, exists for the slip-angle
+constraint only. Discretisation is exact for a zero-order-hold input.
+
+Output timing: ``z(k+i) = C x(k+i) + D u(k+i-1)`` for i = 1..Np, i.e. the feedthrough uses the
+input held over the interval that ends at sample k+i (the left limit of the held input), so the
+slip angle at k+i is the tyre's slip angle at that instant. The wheel angle is held after the
+control horizon: ``u(k+j) = u(k+Nc-1)`` for j >= Nc.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from fdwev_common.lateral_model import MIN_MODEL_SPEED_MPS, LinearBicycle
+from fdwev_common.path_geometry import ReferencePath
+
+#: Predicted outputs: the paper's four weighted outputs, then the slip angle (constraint only).
+OUTPUT_NAMES = ("lateral_deviation", "heading_error", "preview_deviation", "yaw_rate", "front_slip_angle")
+NUM_WEIGHTED_OUTPUTS = 4
+LATERAL_DEVIATION, HEADING_ERROR, PREVIEW_DEVIATION, YAW_RATE, FRONT_SLIP_ANGLE = range(5)
+
+
+@dataclass(frozen=True)
+class DiscreteErrorModel:
+    """The section-2 error model at one V_x and L_eff, discretised (ZOH) at T.
+
+    ``x(k+1) = ad x(k) + b_steer delta_f(k) + b_demand phi_dot_des(k)``,
+    ``z = c x + d_steer delta_f + d_demand phi_dot_des`` for the five :data:`OUTPUT_NAMES`.
+    """
+
+    vx_mps: float
+    preview_distance_m: float
+    sample_time_s: float
+    ad: np.ndarray
+    b_steer: np.ndarray
+    b_demand: np.ndarray
+    c: np.ndarray
+    d_steer: np.ndarray
+    d_demand: np.ndarray
+
+
+def model_speed_mps(vx_mps: float) -> float:
+    """The speed the 2-DOF model is evaluated at (it divides by V_x), as LinearBicycle does."""
+    return max(abs(vx_mps), MIN_MODEL_SPEED_MPS)
+
+
+def discretise_zoh(a: np.ndarray, b: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]``."""
+    n, m = b.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n] = a
+    augmented[:n, n:] = b
+    phi = scipy.linalg.expm(augmented * sample_time_s)
+    return phi[:n, :n], phi[:n, n:]
+
+
+def build_error_model(
+    bicycle: LinearBicycle, vx_mps: float, preview_distance_m: float, sample_time_s: float
+) -> DiscreteErrorModel:
+    """Rebuild A, B, C, D (section 2) for this V_x and L_eff and discretise them at T."""
+    vx = model_speed_mps(vx_mps)
+    a, b = bicycle.error_dynamics(vx)
+    ad, bd = discretise_zoh(a, b, sample_time_s)
+    c4, d4 = bicycle.error_outputs(vx, preview_distance_m)
+    c = np.zeros((5, 4))
+    d = np.zeros((5, 2))
+    c[:4] = c4
+    d[:4] = d4
+    # Front tyre slip angle alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x (linear tyre region).
+    c[FRONT_SLIP_ANGLE, 1] = -1.0 / vx
+    c[FRONT_SLIP_ANGLE, 3] = -bicycle.lf_m / vx
+    d[FRONT_SLIP_ANGLE, 0] = 1.0
+    return DiscreteErrorModel(
+        vx, preview_distance_m, sample_time_s, ad, bd[:, 0].copy(), bd[:, 1].copy(),
+        c, d[:, 0].copy(), d[:, 1].copy(),
+    )
+
+
+class Predictor:
+    """Roll-out of a :class:`DiscreteErrorModel` over fixed horizons (index tables built once).
+
+    :meth:`predict` returns the free response (dU = 0, wheel angle held at u(k-1), previewed
+    demand) and S, the response to the input changes: ``z(k+1..k+Np) = free + S dU``.
+    """
+
+    def __init__(self, prediction_horizon: int, control_horizon: int) -> None:
+        n_p, n_c = prediction_horizon, control_horizon
+        self.prediction_horizon = n_p
+        self.control_horizon = n_c
+        # S[i-1, :, j] uses the step response i - j steps after move j (zero unless j <= i-1).
+        lag = np.arange(1, n_p + 1)[:, None] - np.arange(n_c)[None, :]
+        self._input_lag = np.clip(lag, 0, n_p)
+        # Index into [0, w_0, .., w_{Np-1}] giving the Toeplitz matrix of the demand convolution.
+        conv = np.arange(n_p)[:, None] - np.arange(n_p)[None, :]
+        self._toeplitz_index = np.where(conv >= 0, conv + 1, 0)
+
+    def predict(
+        self,
+        model: DiscreteErrorModel,
+        state: np.ndarray,
+        previous_steer_rad: float,
+        demand_radps: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(free outputs (Np, 5), S (Np, 5, Nc)); ``demand_radps[m]`` is phi_dot_des(k+m)."""
+        n_p = self.prediction_horizon
+        # Columns: Ad^n b_steer, Ad^n b_demand, Ad^n x(k) for n = 0..Np, by doubling
+        # (powers[h:2h] = Ad^h powers[0:h]): log2(Np) batched products instead of Np small ones.
+        powers = np.empty((n_p + 1, 4, 3))
+        powers[0, :, 0] = model.b_steer
+        powers[0, :, 1] = model.b_demand
+        powers[0, :, 2] = state
+        ad_h = model.ad
+        have = 1
+        while have <= n_p:
+            count = min(have, n_p + 1 - have)
+            powers[have:have + count] = ad_h @ powers[:count]
+            have += count
+            ad_h = ad_h @ ad_h
+        outputs = model.c @ powers  # C Ad^n [b_s, b_d, x], shape (Np+1, 5, 3)
+        # Output step response to a unit step of delta_f: C sum_{p<n} Ad^p b_s + d_s, n >= 1.
+        step = np.zeros((n_p + 1, 5))
+        step[1:] = np.cumsum(outputs[:-1, :, 0], axis=0) + model.d_steer
+        response = step[self._input_lag]  # (Np, Nc, 5); lag 0 rows are zero
+        free = outputs[1:, :, 2] + step[1:] * previous_steer_rad
+        # Demand: z(k+i) += sum_{m<=i-1} C Ad^(i-1-m) b_demand w(k+m), a causal convolution.
+        # As a product with the lower-triangular Toeplitz matrix of w: T[r, l] = w[r - l], l <= r.
+        padded = np.concatenate(([0.0], demand_radps))
+        free += padded[self._toeplitz_index] @ outputs[:n_p, :, 1]
+        free += np.outer(demand_radps, model.d_demand)
+        return free, np.ascontiguousarray(response.transpose(0, 2, 1))
+
+
+def reference_outputs(
+    bicycle: LinearBicycle, vx_mps: float, preview_distance_m: float, demand_radps: np.ndarray
+) -> np.ndarray:
+    """Output references r(k+1..k+Np) for [dy, dphi, y_L2slipcomp, phi_dot], shape (Np, 4).
+
+    The outputs the model produces on exact steady tracking of a path whose yaw-rate demand is
+    phi_dot_des: dy = 0; dphi = k_slip phi_dot_des, the body side-slip angle the car needs to
+    corner (``k_slip = G_{delta_f,y_dot} / (V_x G_{delta_f,phi_dot})``); phi_dot = phi_dot_des;
+    y_L2slipcomp = L_eff^2 phi_dot_des / (2 V_x), the path's own bend over L_eff. With these every
+    output error vanishes on exact tracking. ``demand_radps[i-1]`` pairs with z(k+i).
+    """
+    vx = model_speed_mps(vx_mps)
+    slip_per_yaw_rate_s = bicycle.lateral_velocity_gain(vx) / (vx * bicycle.yaw_rate_gain(vx))
+    ref = np.zeros((demand_radps.size, NUM_WEIGHTED_OUTPUTS))
+    ref[:, HEADING_ERROR] = slip_per_yaw_rate_s * demand_radps
+    ref[:, PREVIEW_DEVIATION] = preview_distance_m**2 * demand_radps / (2.0 * vx)
+    ref[:, YAW_RATE] = demand_radps
+    return ref
+
+
+def preview_yaw_rate_demand(
+    path: ReferencePath, arc_length_m: float, vx_mps: float, sample_time_s: float, steps: int
+) -> np.ndarray:
+    """phi_dot_des(k+m) = kappa(s_m) v_m, m = 0..steps-1, along the predicted arc length.
+
+    ``s_0`` is the vehicle's projection, ``s_{m+1} = s_m + v_m T``; v_m is the current speed plus
+    the planned-speed change from s_0 to s_m (the profile's shape anchored at the actual speed,
+    since the actual speed maps arc length to time). Beyond the path's end the path runs straight
+    on (kappa = 0).
+    """
+    speed_now = max(vx_mps, 0.0)
+    offsets = np.arange(steps) * sample_time_s
+    profile_here = float(np.interp(arc_length_m, path.s, path.speed))
+    # First pass at the current speed to locate the profile; second pass integrates it.
+    s_guess = arc_length_m + speed_now * offsets
+    speeds = np.maximum(speed_now + np.interp(s_guess, path.s, path.speed) - profile_here, 0.0)
+    arc = np.empty(steps)
+    arc[0] = arc_length_m
+    np.cumsum(speeds[:-1] * sample_time_s, out=arc[1:])
+    arc[1:] += arc_length_m
+    curvature = np.interp(arc, path.s, path.curvature)
+    curvature[arc > path.length_m] = 0.0
+    return curvature * speeds

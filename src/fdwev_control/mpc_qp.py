@@ -1,0 +1,390 @@
+"""The MPC's condensed QP (paper, section 4.2) and its OSQP solver.
+
+Decision vector ``z = [dU (Nc), eps]``: the front-wheel-angle changes and one slack of the soft
+lateral-deviation bound. Objective, as the paper writes it,
+``V = ||Z - R||_Q^2 + ||U||_Ru^2 + ||dU||_R^2 + rho eps^2 = C - dU^T M + dU^T N dU + rho eps^2``
+with ``N = S^T Q S + R + Lambda^T R_u Lambda`` and ``M = 2 S^T Q e - 2 Lambda^T R_u Gamma u(k-1)``,
+where ``e = R - free`` (the paper's ``R - Hx - Pu(k-1)``, here also minus the previewed demand's
+response). Constraints, in row order (:data:`CONSTRAINT_GROUPS`):
+
+* ``front_wheel_angle``: ``|u(k+j)| <= delta_max``, j < Nc;
+* ``front_wheel_angle_rate``: ``|dU_j| <= d_delta_max``;
+* ``lateral_deviation_upper/lower``: ``-dy_max - eps <= dy(k+i) <= dy_max + eps``, i = 1..Np;
+* ``lateral_deviation_slack``: ``eps >= 0`` (pinned to 0 for the hard problem);
+* ``yaw_rate``: ``|phi_dot(k+i)| <= factor mu g / V_x``;
+* ``front_slip_angle``: ``|alpha_f(k+i)| <= alpha_max``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+from fdwev_common.lateral_model import LinearBicycle
+from fdwev_control.mpc_config import MpcConfig
+from fdwev_control.mpc_model import (
+    FRONT_SLIP_ANGLE,
+    LATERAL_DEVIATION,
+    NUM_WEIGHTED_OUTPUTS,
+    YAW_RATE,
+    DiscreteErrorModel,
+    Predictor,
+    build_error_model,
+    reference_outputs,
+)
+
+#: Constraint groups of the QP, in row order.
+CONSTRAINT_GROUPS = (
+    "front_wheel_angle",
+    "front_wheel_angle_rate",
+    "lateral_deviation_upper",
+    "lateral_deviation_lower",
+    "lateral_deviation_slack",
+    "yaw_rate",
+    "front_slip_angle",
+)
+
+#: OSQP statuses whose solution is used; anything else falls back to the shifted plan.
+ACCEPTED_STATUSES = ("solved", "solved inaccurate")
+#: OSQP statuses that mean the hard problem has no solution (then the slack is freed).
+INFEASIBLE_STATUSES = ("primal infeasible", "primal infeasible inaccurate")
+
+#: OSQP settings that are not tunables: polishing makes the returned solution exact once ADMM has
+#: found the active set (so moderate tolerances suffice); termination is checked every 5
+#: iterations (default 25) because most warm-started ticks need 15-50.
+OSQP_FIXED_SETTINGS: dict[str, object] = {
+    "verbose": False, "polishing": True, "warm_starting": True, "check_termination": 5,
+}
+
+#: A constraint row counts as active within this fraction of its group's bound.
+ACTIVE_RELATIVE_TOLERANCE = 1.0e-4
+
+
+@dataclass
+class CondensedQp:
+    """One tick's QP: minimise ``dU^T N dU - dU^T M + constant + rho eps^2`` subject to
+    ``lower <= A [dU; eps] <= upper``."""
+
+    hessian_n: np.ndarray
+    gradient_m: np.ndarray
+    #: The objective's dU-free part (so :meth:`objective` is the paper's V(k)).
+    constant: float
+    slack_weight: float
+    constraint_matrix: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    #: Row slice of each constraint group.
+    groups: dict[str, slice]
+    #: Magnitude of each row's bound (for the active-constraint test).
+    bound_scale: np.ndarray
+    previous_steer_rad: float
+    free_outputs: np.ndarray
+    response: np.ndarray
+    reference: np.ndarray
+
+    @property
+    def num_moves(self) -> int:
+        return self.hessian_n.shape[0]
+
+    def objective(self, input_changes: np.ndarray, slack: float = 0.0) -> float:
+        """V(k) at (dU, eps), including the constant part."""
+        du = np.asarray(input_changes, dtype=float)
+        return float(
+            du @ self.hessian_n @ du - du @ self.gradient_m + self.constant + self.slack_weight * slack**2
+        )
+
+    def steering_sequence(self, input_changes: np.ndarray) -> np.ndarray:
+        """Absolute front wheel angles u(k..k+Nc-1) of a dU sequence."""
+        return self.previous_steer_rad + np.cumsum(input_changes)
+
+    def predicted_outputs(self, input_changes: np.ndarray) -> np.ndarray:
+        """z(k+1..k+Np), shape (Np, 5), of a dU sequence."""
+        return self.free_outputs + self.response @ np.asarray(input_changes, dtype=float)
+
+    def active_constraints(self, input_changes: np.ndarray, slack: float = 0.0) -> tuple[str, ...]:
+        """Groups with a row at its bound (within :data:`ACTIVE_RELATIVE_TOLERANCE` of the
+        bound's size); the two lateral-deviation sides report as ``lateral_deviation``, and
+        ``lateral_deviation_slack`` means eps > 0."""
+        z = np.append(np.asarray(input_changes, dtype=float), slack)
+        values = self.constraint_matrix @ z
+        tol = ACTIVE_RELATIVE_TOLERANCE * self.bound_scale
+        at_bound = (values - self.lower <= tol) | (self.upper - values <= tol)
+        names: list[str] = []
+        for name, rows in self.groups.items():
+            if name == "lateral_deviation_slack":
+                continue
+            if at_bound[rows].any():
+                base = "lateral_deviation" if name.startswith("lateral_deviation") else name
+                if base not in names:
+                    names.append(base)
+        if slack > ACTIVE_RELATIVE_TOLERANCE * self.bound_scale[self.groups["lateral_deviation_slack"]][0]:
+            names.append("lateral_deviation_slack")
+        return tuple(names)
+
+
+def constraint_layout(prediction_horizon: int, control_horizon: int) -> dict[str, slice]:
+    """Row slices of the constraint groups (fixed for given horizons)."""
+    sizes = {
+        "front_wheel_angle": control_horizon,
+        "front_wheel_angle_rate": control_horizon,
+        "lateral_deviation_upper": prediction_horizon,
+        "lateral_deviation_lower": prediction_horizon,
+        "lateral_deviation_slack": 1,
+        "yaw_rate": prediction_horizon,
+        "front_slip_angle": prediction_horizon,
+    }
+    groups, row = {}, 0
+    for name in CONSTRAINT_GROUPS:
+        groups[name] = slice(row, row + sizes[name])
+        row += sizes[name]
+    return groups
+
+
+def constraint_sparsity(prediction_horizon: int, control_horizon: int) -> np.ndarray:
+    """Structural non-zeros of the constraint matrix (rows x (Nc + 1)), independent of values."""
+    n_p, n_c = prediction_horizon, control_horizon
+    groups = constraint_layout(n_p, n_c)
+    mask = np.zeros((groups["front_slip_angle"].stop, n_c + 1), dtype=bool)
+    causal = np.arange(n_p)[:, None] >= np.arange(n_c)[None, :]  # z(k+i) depends on dU_j, j <= i-1
+    mask[groups["front_wheel_angle"], :n_c] = np.tril(np.ones((n_c, n_c), dtype=bool))
+    mask[groups["front_wheel_angle_rate"], :n_c] = np.eye(n_c, dtype=bool)
+    for name in ("lateral_deviation_upper", "lateral_deviation_lower", "yaw_rate", "front_slip_angle"):
+        mask[groups[name], :n_c] = causal
+    for name in ("lateral_deviation_upper", "lateral_deviation_lower", "lateral_deviation_slack"):
+        mask[groups[name], n_c] = True
+    return mask
+
+
+class CondensedQpBuilder:
+    """Builds each tick's :class:`CondensedQp` (model update included); static parts once."""
+
+    def __init__(self, bicycle: LinearBicycle, config: MpcConfig) -> None:
+        self.bicycle = bicycle
+        self.config = config
+        n_p, n_c = config.prediction_horizon, config.control_horizon
+        self.predictor = Predictor(n_p, n_c)
+        self.groups = constraint_layout(n_p, n_c)
+        rows = self.groups["front_slip_angle"].stop
+        self._q_diag = np.tile(config.output_weights, n_p)
+        self._lower_ones = np.tril(np.ones((n_c, n_c)))
+        self._input_hessian = config.weight_input_change * np.eye(n_c) + config.weight_input * (
+            self._lower_ones.T @ self._lower_ones
+        )
+        self._rate = np.full(n_c, config.max_front_wheel_angle_change_rad)
+        self._rate_cumsum = np.cumsum(self._rate)
+        template = np.zeros((rows, n_c + 1))
+        g = self.groups
+        template[g["front_wheel_angle"], :n_c] = self._lower_ones
+        template[g["front_wheel_angle_rate"], :n_c] = np.eye(n_c)
+        template[g["lateral_deviation_upper"], n_c] = -1.0
+        template[g["lateral_deviation_lower"], n_c] = 1.0
+        template[g["lateral_deviation_slack"], n_c] = 1.0
+        self._template = template
+        lower = np.full(rows, -np.inf)
+        upper = np.full(rows, np.inf)
+        lower[g["front_wheel_angle_rate"]] = -self._rate
+        upper[g["front_wheel_angle_rate"]] = self._rate
+        lower[g["lateral_deviation_slack"]] = 0.0
+        self._lower, self._upper = lower, upper
+        scale = np.empty(rows)
+        scale[g["front_wheel_angle"]] = config.max_front_wheel_angle_rad
+        scale[g["front_wheel_angle_rate"]] = config.max_front_wheel_angle_change_rad
+        for name in ("lateral_deviation_upper", "lateral_deviation_lower", "lateral_deviation_slack"):
+            scale[g[name]] = max(config.max_lateral_deviation_m, 1.0e-3)
+        scale[g["front_slip_angle"]] = config.max_front_slip_angle_rad
+        self._scale = scale
+
+    def build(
+        self,
+        state: np.ndarray,
+        previous_steer_rad: float,
+        vx_mps: float,
+        preview_distance_m: float,
+        demand_radps: np.ndarray,
+        model: DiscreteErrorModel | None = None,
+    ) -> CondensedQp:
+        """The QP for state x(k), u(k-1) = ``previous_steer_rad`` and the previewed demand
+        phi_dot_des(k..k+Np-1); the model is rebuilt for V_x and L_eff unless given."""
+        cfg = self.config
+        n_p, n_c = cfg.prediction_horizon, cfg.control_horizon
+        if demand_radps.shape != (n_p,):
+            raise ValueError(f"demand_radps must have {n_p} values, got shape {demand_radps.shape}")
+        if model is None:
+            model = build_error_model(self.bicycle, vx_mps, preview_distance_m, cfg.sample_time_s)
+        free, response = self.predictor.predict(model, state, previous_steer_rad, demand_radps)
+        reference = reference_outputs(self.bicycle, vx_mps, preview_distance_m, demand_radps)
+
+        s_w = response[:, :NUM_WEIGHTED_OUTPUTS, :].reshape(n_p * NUM_WEIGHTED_OUTPUTS, n_c)
+        error = (reference - free[:, :NUM_WEIGHTED_OUTPUTS]).reshape(-1)
+        qs = self._q_diag[:, None] * s_w
+        hessian = s_w.T @ qs + self._input_hessian
+        gradient = 2.0 * (qs.T @ error)
+        constant = float(error @ (self._q_diag * error))
+        if cfg.weight_input:
+            # ||U||_Ru with U = Gamma u(k-1) + Lambda dU.
+            gradient -= 2.0 * cfg.weight_input * previous_steer_rad * self._lower_ones.sum(axis=0)
+            constant += cfg.weight_input * n_c * previous_steer_rad**2
+
+        g = self.groups
+        a = self._template.copy()
+        lower = self._lower.copy()
+        upper = self._upper.copy()
+        # After a reset outside the angle bound, allow the fastest return instead of infeasibility.
+        angle_bound = np.maximum(cfg.max_front_wheel_angle_rad, abs(previous_steer_rad) - self._rate_cumsum)
+        lower[g["front_wheel_angle"]] = -angle_bound - previous_steer_rad
+        upper[g["front_wheel_angle"]] = angle_bound - previous_steer_rad
+        dy_response = response[:, LATERAL_DEVIATION, :]
+        a[g["lateral_deviation_upper"], :n_c] = dy_response
+        a[g["lateral_deviation_lower"], :n_c] = dy_response
+        upper[g["lateral_deviation_upper"]] = cfg.max_lateral_deviation_m - free[:, LATERAL_DEVIATION]
+        lower[g["lateral_deviation_lower"]] = -cfg.max_lateral_deviation_m - free[:, LATERAL_DEVIATION]
+        yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
+        a[g["yaw_rate"], :n_c] = response[:, YAW_RATE, :]
+        lower[g["yaw_rate"]] = -yaw_max - free[:, YAW_RATE]
+        upper[g["yaw_rate"]] = yaw_max - free[:, YAW_RATE]
+        slip_max = cfg.max_front_slip_angle_rad
+        a[g["front_slip_angle"], :n_c] = response[:, FRONT_SLIP_ANGLE, :]
+        lower[g["front_slip_angle"]] = -slip_max - free[:, FRONT_SLIP_ANGLE]
+        upper[g["front_slip_angle"]] = slip_max - free[:, FRONT_SLIP_ANGLE]
+        scale = self._scale.copy()
+        scale[g["yaw_rate"]] = yaw_max
+
+        return CondensedQp(
+            hessian, gradient, constant, cfg.slack_weight, a, lower, upper, g, scale,
+            float(previous_steer_rad), free, response, reference,
+        )
+
+
+def build_condensed_qp(
+    bicycle: LinearBicycle,
+    config: MpcConfig,
+    state: np.ndarray,
+    previous_steer_rad: float,
+    vx_mps: float,
+    preview_distance_m: float,
+    demand_radps: np.ndarray,
+) -> CondensedQp:
+    """One-off convenience: :meth:`CondensedQpBuilder.build` with a fresh builder."""
+    return CondensedQpBuilder(bicycle, config).build(
+        np.asarray(state, dtype=float), previous_steer_rad, vx_mps, preview_distance_m,
+        np.asarray(demand_radps, dtype=float),
+    )
+
+
+def unconstrained_input_changes(hessian_n: np.ndarray, gradient_m: np.ndarray) -> np.ndarray:
+    """The paper's unconstrained optimum dU = 1/2 N^-1 M (section 4.2, last equation)."""
+    return 0.5 * np.linalg.solve(hessian_n, gradient_m)
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """One solve's outcome (``input_changes`` are zeros and ``objective`` NaN unless accepted)."""
+
+    status: str
+    accepted: bool
+    input_changes: np.ndarray
+    slack: float
+    iterations: int
+    objective: float
+    primal: np.ndarray
+    dual: np.ndarray
+    #: True when the hard problem was infeasible and this is the soft (slack) problem's result.
+    hard_infeasible: bool = False
+
+
+class OsqpCondensedSolver:
+    """OSQP set up once for the fixed sparsity of the QP; each solve updates values only
+    (q, l, u, and the values of P and A) and warm-starts from the last accepted solution.
+
+    The objective is divided by R (``weight_input_change``) before it reaches OSQP, so that the
+    absolute dual tolerance is measured in units of the input-change cost: the condensed Hessian
+    spans about four decades (R up to S^T Q S), and a purely relative dual tolerance would leave
+    the weakly determined late moves inaccurate.
+    """
+
+    def __init__(self, config: MpcConfig) -> None:
+        self.config = config
+        n_p, n_c = config.prediction_horizon, config.control_horizon
+        self._n = n_c + 1
+        self._cost_scale = 1.0 / config.weight_input_change
+        self._slack_row = constraint_layout(n_p, n_c)["lateral_deviation_slack"].start
+        self._a_mask = constraint_sparsity(n_p, n_c)
+        self._p_mask = np.triu(np.ones((self._n, self._n), dtype=bool))
+        self._p_mask[:n_c, n_c] = False  # dU and eps are not coupled in the cost
+        # Column-major positions of the non-zeros = CSC data order.
+        self._a_index = np.flatnonzero(self._a_mask.T)
+        self._p_index = np.flatnonzero(self._p_mask.T)
+        self._p_dense = np.zeros((self._n, self._n))
+        self._q = np.zeros(self._n)
+        self._solver: osqp.OSQP | None = None
+        self._warm: tuple[np.ndarray, np.ndarray] | None = None
+
+    @staticmethod
+    def _csc(mask: np.ndarray, values: np.ndarray) -> sparse.csc_matrix:
+        """CSC matrix with the given structural pattern (explicit zeros kept)."""
+        rows, cols = mask.shape
+        indptr = np.concatenate(([0], np.cumsum(mask.sum(axis=0))))
+        indices = np.nonzero(mask.T)[1]
+        return sparse.csc_matrix((values, indices, indptr), shape=(rows, cols))
+
+    def forget_warm_start(self) -> None:
+        """Do not warm-start the next solve from the last solution (after a reset)."""
+        self._warm = None
+
+    def solve(self, qp: CondensedQp) -> QpSolution:
+        """The hard problem (eps = 0) first; if it is primal infeasible, the soft one."""
+        hard = self.solve_once(qp, allow_slack=False)
+        if hard.status not in INFEASIBLE_STATUSES:
+            return hard
+        soft = self.solve_once(qp, allow_slack=True)
+        return dataclasses.replace(soft, iterations=hard.iterations + soft.iterations, hard_infeasible=True)
+
+    def solve_once(self, qp: CondensedQp, allow_slack: bool) -> QpSolution:
+        """One OSQP solve; with ``allow_slack=False`` the slack is pinned to 0 (the hard problem)."""
+        n_c = self._n - 1
+        q = self._q
+        q[:n_c] = -self._cost_scale * qp.gradient_m
+        p = self._p_dense
+        p[:n_c, :n_c] = (2.0 * self._cost_scale) * qp.hessian_n
+        p[n_c, n_c] = 2.0 * self._cost_scale * qp.slack_weight
+        p_x = p.ravel(order="F")[self._p_index]
+        a_x = qp.constraint_matrix.ravel(order="F")[self._a_index]
+        upper = qp.upper
+        if not allow_slack:
+            upper = upper.copy()
+            upper[self._slack_row] = 0.0
+        if self._solver is None:
+            cfg = self.config
+            settings = dict(OSQP_FIXED_SETTINGS)
+            settings.update(
+                eps_abs=cfg.solver_eps_abs, eps_rel=cfg.solver_eps_rel, max_iter=cfg.solver_max_iterations
+            )
+            if cfg.solver_time_limit_s > 0.0:  # OSQP's own default (1e10 s) means no limit
+                settings["time_limit"] = cfg.solver_time_limit_s
+            self._solver = osqp.OSQP()
+            self._solver.setup(
+                self._csc(self._p_mask, p_x), q, self._csc(self._a_mask, a_x), qp.lower, upper, **settings
+            )
+        else:
+            self._solver.update(q=q, l=qp.lower, u=upper, Px=p_x, Ax=a_x)
+        if self._warm is not None:
+            # From the last accepted solution (OSQP would otherwise start from a failed iterate).
+            self._solver.warm_start(x=self._warm[0], y=self._warm[1])
+        result = self._solver.solve(raise_error=False)
+        status = str(result.info.status)
+        primal = np.array(result.x, dtype=float)
+        dual = np.array(result.y, dtype=float)
+        accepted = status in ACCEPTED_STATUSES and bool(np.all(np.isfinite(primal)))
+        if accepted:
+            self._warm = (primal, dual)
+            du = primal[:n_c]
+            slack = max(float(primal[n_c]), 0.0) if allow_slack else 0.0
+            objective = qp.objective(du, slack)
+        else:
+            du, slack, objective = np.zeros(n_c), 0.0, math.nan
+        return QpSolution(status, accepted, du, slack, int(result.info.iter), objective, primal, dual)
