@@ -247,3 +247,9 @@ def test_realtime_mode_is_paced_by_the_wall_clock(ros_graph, node_process, tmp_p
     # reaches tens of sim seconds per wall second here). Lenient bounds for a shared machine.
     assert 0.3 * elapsed_wall < elapsed_sim < 1.5 * elapsed_wall
     assert chassis.status.get("mode") == "realtime"
+
+
+def test_out_of_range_parameter_fails_at_start_with_the_reason(node_process) -> None:
+    proc = node_process("fdwev_sim.sim_node", ["-p", "integration_rate_hz:=100.0"])
+    assert proc.process.wait(timeout=30) == 2
+    assert "integration_rate_hz" in proc.output() and "500.0" in proc.output()

@@ -32,6 +32,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fdwev_msgs.msg import WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -358,7 +359,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # invalid parameter, scenario or vehicle file: say why, exit non-zero
+    except (ValueError, ParameterException) as exc:  # bad parameter, scenario or vehicle file: say why
         print(f"fdwev_sim: {exc}", flush=True)
         raise SystemExit(2) from exc
     finally:
