@@ -11,7 +11,8 @@
 
 Discovery has no daemon here: each command waits until the graph it needs is seen (a named
 topic or node, or for lists a graph unchanged for 0.5 s), at most ``--timeout`` seconds
-(default 3). Exit status: 0 on success; 1 when a topic, node or parameter
+(default 5). A name still missing once the rest of the graph has stayed unchanged for 1.5 s is
+reported as unknown. Exit status: 0 on success; 1 when a topic, node or parameter
 is unknown (the available ones are listed), a service does not answer, or a parameter change
 is refused (the node's reason is printed); 2 on bad arguments.
 """
@@ -31,6 +32,8 @@ from typing import Any
 import yaml
 
 DISCOVERY_SETTLE_S = 0.5  # the graph counts as discovered once unchanged this long
+NAME_GIVE_UP_S = 1.5  # a name still missing from a graph unchanged this long is reported unknown
+DEFAULT_TIMEOUT_S = 5.0  # Fast DDS here finds a new participant in 0.1 s, now and then in ~3 s
 
 
 class CliError(Exception):
@@ -105,16 +108,34 @@ class GraphProbe:
         names = [_full_name(name, ns) for name, ns in self.node.get_node_names_and_namespaces()]
         return sorted({n for n in names if n != own and not n.rsplit("/", 1)[-1].startswith("_")})
 
+    def wait_for_name(self, present: Callable[[], bool]) -> bool:
+        """Spin until ``present()``; give up at the timeout, or earlier once the rest of the graph
+        has been seen and stayed unchanged (then the name is most likely wrong, not undiscovered)."""
+        last: Any = None
+        stable_since = time.monotonic()
+        deadline = time.monotonic() + self.timeout_s
+        while not present():
+            now = time.monotonic()
+            if now > deadline:
+                return False
+            snapshot = (sorted(self.topics()), self.node_names())
+            if snapshot != last:
+                last, stable_since = snapshot, now
+            elif snapshot[1] and now - stable_since >= NAME_GIVE_UP_S:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
     def require_topic(self, topic: str) -> list[str]:
         """The topic's types, once it is on the graph; CliError listing the topics otherwise."""
-        if not self.wait_until(lambda: topic in self.topics()):
+        if not self.wait_for_name(lambda: topic in self.topics()):
             raise CliError(f"unknown topic '{topic}'; topics on the graph: "
                            f"{', '.join(sorted(self.topics())) or '(none)'}")
         return self.topics()[topic]
 
     def require_node(self, name: str) -> str:
         full = name if name.startswith("/") else f"/{name}"
-        if not self.wait_until(lambda: full in self.node_names()):
+        if not self.wait_for_name(lambda: full in self.node_names()):
             raise CliError(f"unknown node '{full}'; nodes on the graph: "
                            f"{', '.join(self.node_names()) or '(none)'}")
         return full
@@ -408,8 +429,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fdwev", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog="\n".join(__doc__.splitlines()[2:11]))
-    parser.add_argument("--timeout", type=float, default=3.0,
-                        help="seconds to wait for discovery and services (default 3)")
+    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
+                        help=f"seconds to wait for discovery and services (default {DEFAULT_TIMEOUT_S:g})")
     groups = parser.add_subparsers(dest="group", required=True)
 
     topic = groups.add_parser("topic", help="topics").add_subparsers(dest="command", required=True)
