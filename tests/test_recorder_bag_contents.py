@@ -192,8 +192,11 @@ def test_sigkill_leaves_the_closed_splits_readable(ros_graph, node_process, tmp_
     recorder = node_process(RECORDER, recorder_args(bag, split_period_s=0.25))
     status = RecorderStatus(ros_graph)
     with publisher_process(tmp_path, 100000, 0.005):
-        ros_graph.spin_until(lambda: int(status.values.get("closed_splits", "0")) >= 2, 30.0,
-                             "two closed splits")
+        ros_graph.spin_until(lambda: status.count(LATCHED_TOPIC) == 1, 30.0, "the latched message")
+        closed = int(status.values["closed_splits"])
+        # Two more closed splits: the one holding the latched message is then certainly closed.
+        ros_graph.spin_until(lambda: int(status.values["closed_splits"]) >= closed + 2, 30.0,
+                             "two more closed splits")
         safe_before_kill = int(status.values["messages_in_closed_splits"])
         os.killpg(recorder.process.pid, signal.SIGKILL)
         recorder.process.wait(timeout=10)
