@@ -54,11 +54,14 @@ ACCEPTED_STATUSES = ("solved", "solved inaccurate")
 #: OSQP statuses that mean the hard problem has no solution (then the slack is freed).
 INFEASIBLE_STATUSES = ("primal infeasible", "primal infeasible inaccurate")
 
-#: OSQP settings that are not tunables: polishing makes the returned solution exact once ADMM has
-#: found the active set (so moderate tolerances suffice); termination is checked every 5
-#: iterations (default 25) because most warm-started ticks need 15-50.
+#: OSQP settings that are not tunables, chosen by measurement on closed-loop ticks (see
+#: ``scripts/bench_mpc``): one Ruiz equilibration pass instead of ten (with ten, ticks where
+#: several nearly parallel |dy| rows bind took thousands of iterations; with one, tens);
+#: polishing, which makes the solution exact once ADMM has found the active set, so moderate
+#: tolerances suffice; termination checked every 5 iterations (default 25), since most
+#: warm-started ticks need 15-50.
 OSQP_FIXED_SETTINGS: dict[str, object] = {
-    "verbose": False, "polishing": True, "warm_starting": True, "check_termination": 5,
+    "verbose": False, "polishing": True, "warm_starting": True, "check_termination": 5, "scaling": 1,
 }
 
 #: A constraint row counts as active within this fraction of its group's bound.
