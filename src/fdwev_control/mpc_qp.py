@@ -55,14 +55,18 @@ ACCEPTED_STATUSES = ("solved", "solved inaccurate")
 INFEASIBLE_STATUSES = ("primal infeasible", "primal infeasible inaccurate")
 
 #: OSQP settings that are not tunables, chosen by measurement on closed-loop ticks (see
-#: ``scripts/bench_mpc``): one Ruiz equilibration pass instead of ten (with ten, ticks where
-#: several nearly parallel |dy| rows bind took thousands of iterations; with one, tens);
-#: polishing, which makes the solution exact once ADMM has found the active set, so moderate
-#: tolerances suffice; termination checked every 5 iterations (default 25), since most
-#: warm-started ticks need 15-50.
+#: ``scripts/bench_mpc``): one Ruiz equilibration pass instead of ten (with ten, or three, ticks
+#: where several nearly parallel |dy| rows bind took thousands of iterations); polishing, which
+#: makes the solution exact once ADMM has found the active set, so moderate tolerances suffice;
+#: termination checked every 5 iterations (default 25), since most warm-started ticks need 15-50.
 OSQP_FIXED_SETTINGS: dict[str, object] = {
     "verbose": False, "polishing": True, "warm_starting": True, "check_termination": 5, "scaling": 1,
 }
+
+#: In the soft problem OSQP sees the slack as eps / SLACK_VARIABLE_SCALE: its cost curvature rho
+#: is six decades below that of dU, and this rescaling halves the iterations of soft-problem
+#: ticks. (The hard problem keeps the scale 1: there it slowed ticks with binding |dy| rows.)
+SLACK_VARIABLE_SCALE = 100.0
 
 #: A constraint row counts as active within this fraction of its group's bound.
 ACTIVE_RELATIVE_TOLERANCE = 1.0e-4
@@ -100,6 +104,18 @@ class CondensedQp:
         return float(
             du @ self.hessian_n @ du - du @ self.gradient_m + self.constant + self.slack_weight * slack**2
         )
+
+    def lateral_deviation_bound_unreachable(self) -> bool:
+        """A sufficient test that the hard problem is infeasible: some predicted |dy(k+i)| stays
+        beyond the bound even if every move went at its rate bound in the helpful direction
+        (typically: the car is already more than the bound off the path)."""
+        n_c = self.num_moves
+        rates = self.upper[self.groups["front_wheel_angle_rate"]]
+        rows = self.groups["lateral_deviation_upper"]
+        dy_response = self.constraint_matrix[rows, :n_c]
+        reach = np.abs(dy_response) @ rates
+        bound = self.upper[rows] + self.free_outputs[:, LATERAL_DEVIATION]  # = dy_max
+        return bool(np.any(np.abs(self.free_outputs[:, LATERAL_DEVIATION]) - reach > bound))
 
     def steering_sequence(self, input_changes: np.ndarray) -> np.ndarray:
         """Absolute front wheel angles u(k..k+Nc-1) of a dU sequence."""
@@ -321,6 +337,8 @@ class OsqpCondensedSolver:
         self._p_mask[:n_c, n_c] = False  # dU and eps are not coupled in the cost
         # Column-major positions of the non-zeros = CSC data order.
         self._a_index = np.flatnonzero(self._a_mask.T)
+        # CSC data positions of the slack column (the last column: the last entries).
+        self._slack_entries = slice(self._a_index.size - int(self._a_mask[:, n_c].sum()), None)
         self._p_index = np.flatnonzero(self._p_mask.T)
         self._p_dense = np.zeros((self._n, self._n))
         self._q = np.zeros(self._n)
@@ -340,7 +358,11 @@ class OsqpCondensedSolver:
         self._warm = None
 
     def solve(self, qp: CondensedQp) -> QpSolution:
-        """The hard problem (eps = 0) first; if it is primal infeasible, the soft one."""
+        """The hard problem (eps = 0) first; if it is primal infeasible, the soft one. The hard
+        solve is skipped when :meth:`CondensedQp.lateral_deviation_bound_unreachable` already
+        proves it infeasible."""
+        if qp.lateral_deviation_bound_unreachable():
+            return dataclasses.replace(self.solve_once(qp, allow_slack=True), hard_infeasible=True)
         hard = self.solve_once(qp, allow_slack=False)
         if hard.status not in INFEASIBLE_STATUSES:
             return hard
@@ -354,9 +376,11 @@ class OsqpCondensedSolver:
         q[:n_c] = -self._cost_scale * qp.gradient_m
         p = self._p_dense
         p[:n_c, :n_c] = (2.0 * self._cost_scale) * qp.hessian_n
-        p[n_c, n_c] = 2.0 * self._cost_scale * qp.slack_weight
+        slack_scale = SLACK_VARIABLE_SCALE if allow_slack else 1.0
+        p[n_c, n_c] = 2.0 * self._cost_scale * qp.slack_weight * slack_scale**2
         p_x = p.ravel(order="F")[self._p_index]
         a_x = qp.constraint_matrix.ravel(order="F")[self._a_index]
+        a_x[self._slack_entries] *= slack_scale
         upper = qp.upper
         if not allow_slack:
             upper = upper.copy()
@@ -377,13 +401,16 @@ class OsqpCondensedSolver:
             self._solver.update(q=q, l=qp.lower, u=upper, Px=p_x, Ax=a_x)
         if self._warm is not None:
             # From the last accepted solution (OSQP would otherwise start from a failed iterate).
-            self._solver.warm_start(x=self._warm[0], y=self._warm[1])
+            x_warm = self._warm[0].copy()
+            x_warm[n_c] /= slack_scale  # stored in metres
+            self._solver.warm_start(x=x_warm, y=self._warm[1])
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
         primal = np.array(result.x, dtype=float)
         dual = np.array(result.y, dtype=float)
         accepted = status in ACCEPTED_STATUSES and bool(np.all(np.isfinite(primal)))
         if accepted:
+            primal[n_c] *= slack_scale
             self._warm = (primal, dual)
             du = primal[:n_c]
             slack = max(float(primal[n_c]), 0.0) if allow_slack else 0.0
