@@ -30,8 +30,10 @@ The soft lateral-deviation bound
     ``|dy(k+i)| <= 0.5 + eps``, eps >= 0 one slack for the horizon, costing ``1000 eps^2``. Each
     tick solves the hard problem first (eps pinned to 0) and, only when OSQP reports it primal
     infeasible, the same QP with eps free: the slack engages exactly when the hard problem is
-    infeasible. (With eps always free a quadratic penalty engages on every active bound, and an
-    exact linear penalty large enough to prevent that slows OSQP by an order of magnitude.)
+    infeasible. (The hard solve is skipped when a cheap sufficient test already proves it
+    infeasible: some predicted |dy| beyond the bound even with every move at its rate bound.)
+    With eps always free a quadratic penalty would engage on every active bound, and an exact
+    linear penalty large enough to prevent that slows OSQP by an order of magnitude.
     The yaw-rate bound ``|phi_dot| <= 0.85 mu g / V_x`` and the front slip-angle bound
     ``|alpha_f| <= 2.5 deg`` are hard on i = 1..Np; the wheel angle (+-20 deg) and its change
     (+-0.47 deg per T) are hard on the Nc moves.
