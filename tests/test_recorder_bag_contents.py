@@ -220,7 +220,7 @@ def test_existing_bag_folder_is_refused_with_a_clear_error(tmp_path: Path) -> No
     (bag / "keep.txt").write_text("old run")
     result = subprocess.run([sys.executable, "-m", RECORDER, "--ros-args", "-p", f"bag_path:={bag}"],
                             capture_output=True, text=True, timeout=30)
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert f"bag {bag} exists already" in result.stderr
     assert (bag / "keep.txt").read_text() == "old run"
 

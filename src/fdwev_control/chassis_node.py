@@ -23,15 +23,14 @@ import dataclasses
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fdwev_msgs.msg import SteeringCommand, WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
+from fdwev_common.node_runtime import run_node
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_control.allocation import (
     PARAM_DOCS,
@@ -292,21 +291,7 @@ def _trim(buffer: dict[int, Any]) -> None:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ChassisNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # invalid parameter or vehicle file: say why and exit non-zero
-        print(f"fdwev_chassis: {exc}", flush=True)
-        raise SystemExit(2) from exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    raise SystemExit(run_node(ChassisNode, args, label="fdwev_chassis"))
 
 
 if __name__ == "__main__":

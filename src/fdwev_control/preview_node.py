@@ -20,15 +20,14 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet
+from fdwev_common.node_runtime import run_node
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_control import fuzzy_preview, preview
 from fdwev_control.node_support import config_from_values, config_specs, diagnostic, planar_odometry
@@ -138,18 +137,7 @@ class PreviewNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PreviewNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    raise SystemExit(run_node(PreviewNode, args, label="fdwev_preview"))
 
 
 if __name__ == "__main__":

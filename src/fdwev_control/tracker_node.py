@@ -34,15 +34,14 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_common.node_runtime import run_node
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
 from fdwev_control import cc_controller
@@ -331,18 +330,7 @@ def _trim(buffer: dict[int, Any]) -> None:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrackerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    raise SystemExit(run_node(TrackerNode, args, label="fdwev_tracker"))
 
 
 if __name__ == "__main__":

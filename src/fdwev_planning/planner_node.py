@@ -26,17 +26,16 @@ import dataclasses
 import math
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import Obstacle, ObstacleArray, ReferenceTrajectory
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_common.node_runtime import run_node
 from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_control.node_support import config_from_values, config_specs, diagnostic
@@ -305,21 +304,7 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # invalid parameter, scenario or vehicle file: say why, exit non-zero
-        print(f"fdwev_planner: {exc}", flush=True)
-        raise SystemExit(2) from exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    raise SystemExit(run_node(PlannerNode, args, label="fdwev_planner"))
 
 
 if __name__ == "__main__":

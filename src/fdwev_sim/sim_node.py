@@ -28,18 +28,16 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fdwev_msgs.msg import WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
+from fdwev_common.node_runtime import run_node
 from fdwev_common.scenario import load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
 from fdwev_msgs_py.conversions import (
@@ -352,21 +350,7 @@ def _diagonal(*variances: float) -> np.ndarray:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:  # bad parameter, scenario or vehicle file: say why
-        print(f"fdwev_sim: {exc}", flush=True)
-        raise SystemExit(2) from exc
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    raise SystemExit(run_node(SimNode, args, label="fdwev_sim"))
 
 
 if __name__ == "__main__":

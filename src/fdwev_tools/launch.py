@@ -212,8 +212,9 @@ class GraphRun:
         record: bool = True,
         wall_timeout_s: float | None = None,
     ) -> None:
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
+
+        from fdwev_common.node_runtime import make_executor
 
         scen = load_scenario(scenario)  # fail early, naming the file and field
         self.name = run_name(controller, speed_kmh)
@@ -230,7 +231,7 @@ class GraphRun:
         self.single_process = single_process
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
         self.context = _init_rclpy(self.params_path)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(self.context)
         self.supervisor = Supervisor(out_dir)
         self.node = Node("launch_supervisor", context=self.context)
         self.watcher = RunWatcher(self.node)

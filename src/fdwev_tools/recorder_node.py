@@ -31,16 +31,15 @@ import time
 from datetime import datetime
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
+from fdwev_common.node_runtime import run_node
 from fdwev_tools.bag_io import COMPRESSIONS, BagError, SplitBagWriter, TypeCatalogue
 from fdwev_tools.graph_util import describe_qos, matching_qos, message_class, qos_to_bag
 
@@ -285,26 +284,18 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+def _ignore_signals_while_closing(_node: Node) -> None:
+    """A second Ctrl-C must not interrupt closing the bag."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def main(args: list[str] | None = None) -> int:
-    """``fdwev-recorder --ros-args -p bag_path:=DIR``; exit 0 after a clean close, 1 on a bad bag path."""
-    rclpy.init(args=args)
-    node: RecorderNode | None = None
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ValueError) as err:
-        print(f"recorder: {err}", file=sys.stderr)
-        return 1
-    finally:
-        # A second Ctrl-C must not interrupt closing the bag.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """``fdwev-recorder --ros-args -p bag_path:=DIR``; exit 0 after a clean close, 2 on a bad bag path."""
+    return run_node(
+        RecorderNode, args, label="recorder", on_close=_ignore_signals_while_closing,
+        more_configuration_errors=(BagError,),
+    )
 
 
 if __name__ == "__main__":

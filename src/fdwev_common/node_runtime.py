@@ -1,0 +1,74 @@
+"""Running the project's nodes: one ``main`` for all of them, and the executor they spin in.
+
+The executor is rclpy's C++ ``EventsExecutor`` (``rclpy.experimental``): the Python
+SingleThreadedExecutor rebuilds its wait set on every spin, which cost most of a lockstep
+step's wall time (profiled: about 3x slower over the whole graph). ``FDWEV_EXECUTOR=single``
+selects the classic executor, e.g. to rule the experimental one out when debugging.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+#: Exceptions that mean "bad configuration" (parameter, scenario or vehicle file): the node says
+#: why and exits with status 2 instead of printing a traceback.
+CONFIGURATION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ParameterException)
+
+
+def make_executor(context: Context | None = None) -> Any:
+    """The executor every node of the project spins in (see the module docstring)."""
+    if os.environ.get("FDWEV_EXECUTOR", "events") == "single":
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor(context=context)
+
+
+def run_node(
+    node_factory: Callable[[], Node],
+    args: list[str] | None = None,
+    *,
+    label: str,
+    on_close: Callable[[Node], None] | None = None,
+    more_configuration_errors: tuple[type[BaseException], ...] = (),
+) -> int:
+    """Init rclpy, build the node, spin it until Ctrl-C/SIGTERM/shutdown, clean up.
+
+    Returns the process exit status: 0 after a normal stop, 2 on a configuration error (printed
+    with ``label``). ``on_close`` runs before the node is destroyed (e.g. to close a bag).
+    """
+    rclpy.init(args=args)
+    node: Node | None = None
+    executor = None
+    status = 0
+    try:
+        node = node_factory()
+        executor = make_executor()
+        executor.add_node(node)
+        # spin_once in a loop, not spin(): EventsExecutor.spin() of rclpy 7.1.6 never dispatches
+        # (seen here: no timer fired and SIGINT did not end it); spin_once does both.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.25)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (*CONFIGURATION_ERRORS, *more_configuration_errors) as exc:
+        print(f"{label}: {exc}", file=sys.stderr, flush=True)
+        status = 2
+    finally:
+        if node is not None:
+            if on_close is not None:
+                on_close(node)
+            node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
+        rclpy.try_shutdown()
+    return status
