@@ -28,9 +28,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from fdwev_common.node_params import ParameterSet
 from fdwev_common.node_runtime import run_node
+from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_control import fuzzy_preview, preview
-from fdwev_control.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_control.preview import PreviewComputer
 from fdwev_control.tracking import PreviewInfo
 from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg

@@ -42,10 +42,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
+from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
 from fdwev_control import cc_controller
-from fdwev_control.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_control.tracking import PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
 

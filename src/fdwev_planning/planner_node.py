@@ -36,9 +36,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
+from fdwev_common.node_support import config_from_values, config_specs, diagnostic
 from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
-from fdwev_control.node_support import config_from_values, config_specs, diagnostic
 from fdwev_msgs_py.conversions import trajectory_to_msg
 from fdwev_planning.apf import METHODS, ApfConfig
 from fdwev_planning.planner import PlannerConfig, PlanResult, inflation_radius_m, plan
