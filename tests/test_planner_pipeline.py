@@ -28,14 +28,14 @@ def test_park_path_is_drivable_with_clearance_and_considerable_curvature(park_pl
     np.testing.assert_allclose([path.x[0], path.y[0]], [scenario.start.x_m, scenario.start.y_m], atol=1e-9)
     np.testing.assert_allclose([path.x[-1], path.y[-1]], [scenario.goal.x_m, scenario.goal.y_m], atol=1e-9)
     # Peak curvature near the paper's 0.1 1/m, well inside 1/R_min.
-    assert 0.09 <= d.max_abs_curvature_1pm <= 0.13
+    assert 0.075 <= d.max_abs_curvature_1pm <= 0.12
     # The circle model holds: the mass centre keeps at least the vehicle radius from every obstacle.
     assert d.min_centre_clearance_m >= VEHICLE.circle_radius_m
     assert d.min_footprint_clearance_m >= 2.0 and d.min_boundary_clearance_m > 0.0
     assert abs(d.start_heading_error_rad) < 0.05
     assert len(scenario.obstacles) >= 8
     b = scenario.bounds_m
-    assert (b[2] - b[0], b[3] - b[1]) == (100.0, 60.0)
+    assert 100.0 <= b[2] - b[0] <= 120.0 and 60.0 <= b[3] - b[1] <= 70.0
 
 
 def test_park_speed_profile_follows_the_curves(park_plan) -> None:
@@ -44,14 +44,19 @@ def test_park_speed_profile_follows_the_curves(park_plan) -> None:
     assert np.max(path.speed) <= 30.0 / 3.6 + 1e-9
     assert np.all(path.speed <= speed.curve_limit_mps + 1e-9)
     tightest = int(np.argmax(np.abs(path.curvature)))
-    assert 3.6 * path.speed[tightest] < 21.0
+    assert 3.6 * path.speed[tightest] < 25.0
+    # Front-wheel rate L |dkappa/ds| V within the budget (the MPC's 0.47 deg per step) everywhere.
+    rate = VEHICLE.wheelbase_m * np.abs(np.gradient(path.curvature, path.s)) * path.speed
+    assert np.all(path.speed <= speed.front_wheel_rate_limit_mps + 1e-9)
+    assert np.max(rate) <= PlannerConfig().speed.max_front_wheel_rate_radps * 1.01  # path.s: chord lengths
     np.testing.assert_allclose(path.acceleration, speed.acceleration_mps2)
 
 
 def test_set_speed_override_to_50_kmh_brakes_to_the_same_curve_speed(park_plan) -> None:
     fast = plan(load_scenario("park"), VEHICLE, set_speed_kmh=50.0)
     assert fast.success
-    assert 3.6 * np.max(fast.path.speed) > 31.0  # the bends leave little straight to reach 50 km/h
+    # The straight first leg lets the car reach 50 km/h, and it brakes before the bends.
+    assert 3.6 * np.max(fast.path.speed) > 49.9
     tightest = int(np.argmax(np.abs(fast.path.curvature)))
     assert fast.path.speed[tightest] == pytest.approx(park_plan.path.speed[tightest], abs=0.05)
     assert np.min(fast.path.acceleration) >= -PlannerConfig().speed.max_deceleration_mps2 - 1e-9

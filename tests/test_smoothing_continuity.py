@@ -28,7 +28,7 @@ def _heading_and_curvature(first: np.ndarray, second: np.ndarray) -> tuple[np.nd
 
 
 def test_position_heading_and_curvature_are_continuous_at_every_join(park_apf_points: np.ndarray) -> None:
-    config = SmoothingConfig()
+    config = SmoothingConfig(fit_spacing_m=1.5)  # short windows: many joins to check
     samples = spline_samples(park_apf_points, config.fit_spacing_m, config.window_points)
     curve = fit_piecewise_quintic(samples, config.window_points)
     assert curve.segments > 5
@@ -48,6 +48,32 @@ def test_position_heading_and_curvature_are_continuous_at_every_join(park_apf_po
     assert np.max(np.abs(curvature_l - curvature_r)) < 1e-7
     # The third derivative is free at the joins: the windows are genuinely separate quintics.
     assert np.max(np.abs(curve.evaluate(joins, 3, left) - curve.evaluate(joins, 3, right))) > 1e-6
+
+
+def _curvature_rate(curve, sigma: np.ndarray, segment: np.ndarray) -> np.ndarray:
+    """d kappa / ds from the analytic first three derivatives in sigma."""
+    d1, d2, d3 = (curve.evaluate(sigma, k, segment) for k in (1, 2, 3))
+    speed = np.hypot(*d1.T)
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    cross_rate = d1[:, 0] * d3[:, 1] - d1[:, 1] * d3[:, 0]
+    speed_rate = (d1 * d2).sum(axis=1) / speed
+    return (cross_rate * speed - 3.0 * cross * speed_rate) / speed**4 / speed
+
+
+def test_c3_joins_make_the_curvature_rate_continuous(park_apf_points: np.ndarray) -> None:
+    samples = spline_samples(park_apf_points, 1.5, 10)
+    joins_of = {}
+    for order in (2, 3):
+        curve = fit_piecewise_quintic(samples, 10, continuity_order=order)
+        joins = curve.knots[1:-1]
+        left, right = np.arange(len(joins)), np.arange(1, len(joins) + 1)
+        joins_of[order] = np.abs(_curvature_rate(curve, joins, left) - _curvature_rate(curve, joins, right))
+    # C2 leaves steps in d kappa/ds at the joins (steps in the demanded steering rate); C3 removes them.
+    assert np.max(joins_of[2]) > 1e-3
+    assert np.max(joins_of[3]) < 1e-8
+    assert SmoothingConfig().join_continuity_order == 3
+    with pytest.raises(ValueError, match="join_continuity_order"):
+        SmoothingConfig(join_continuity_order=4).validate()
 
 
 def test_windows_hold_ten_points_and_ends_are_exact(park_apf_points: np.ndarray) -> None:
@@ -81,7 +107,8 @@ def test_straight_and_circular_inputs_give_zero_and_constant_curvature() -> None
     angles = np.linspace(0.0, 1.5 * math.pi, 180)
     arc = 10.0 * np.column_stack([np.cos(angles), np.sin(angles)])
     circle = smooth_path(arc, SmoothingConfig(fit_spacing_m=1.0))
-    middle = slice(len(circle.curvature_1pm) // 4, 3 * len(circle.curvature_1pm) // 4)
+    # The middle third: the C3 joins spread the natural ends' curvature ramp over more arc.
+    middle = slice(len(circle.curvature_1pm) // 3, 2 * len(circle.curvature_1pm) // 3)
     np.testing.assert_allclose(circle.curvature_1pm[middle], 0.1, atol=0.003)
     assert abs(circle.curvature_1pm[0]) < 1e-6
 

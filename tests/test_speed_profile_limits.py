@@ -10,9 +10,11 @@ import pytest
 from fdwev_common.vehicle_params import GRAVITY_MPS2
 from fdwev_planning.speed_profile import (
     LIMIT_NAMES,
+    PAPER_FRONT_WHEEL_RATE_RADPS,
     SpeedProfileConfig,
     curve_speed_limit,
     front_wheel_angle_speed_limit,
+    front_wheel_rate_speed_limit,
     kinematic_speed_limit,
     plan_speed_profile,
 )
@@ -59,7 +61,8 @@ def test_profile_never_exceeds_a_limit_and_respects_acceleration_limits() -> Non
     curvature = 0.1 * np.exp(-(((s - 120.0) / 8.0) ** 2)) - 0.08 * np.exp(-(((s - 200.0) / 5.0) ** 2))
     _, profile = _profile(curvature, 50.0, 8.0)
     speed = profile.speed_mps
-    for limit in (profile.curve_limit_mps, profile.kinematic_limit_mps, profile.front_wheel_angle_limit_mps):
+    for limit in (profile.curve_limit_mps, profile.kinematic_limit_mps, profile.front_wheel_angle_limit_mps,
+                  profile.front_wheel_rate_limit_mps):
         assert np.all(speed <= limit + 1e-9)
     assert np.all(speed <= 50.0 / 3.6 + 1e-9)
     assert np.all(profile.acceleration_mps2 <= CONFIG.max_acceleration_mps2 + 1e-9)
@@ -71,14 +74,18 @@ def test_profile_never_exceeds_a_limit_and_respects_acceleration_limits() -> Non
 
 def test_car_brakes_before_a_tight_curve() -> None:
     s = 0.25 * np.arange(1000)
-    curvature = np.where((s > 150.0) & (s < 170.0), 0.1, 0.0)
+    # Curvature ramps up over 10 m (s = 140..150) to 0.1 1/m: a step would ask for an infinite
+    # front-wheel rate.
+    curvature = 0.1 * np.clip((s - 140.0) / 10.0, 0.0, 1.0) * (s < 170.0)
     _, profile = _profile(curvature, 50.0, 50.0 / 3.6)
     entry = int(np.searchsorted(s, 150.0, side="right"))
     assert profile.speed_mps[entry] <= profile.curve_limit_mps[entry] + 1e-9
-    approach = profile.speed_mps[entry - 120 : entry]  # the 30 m before the curve
+    ramp = int(np.searchsorted(s, 140.0, side="right"))
+    assert profile.speed_mps[ramp] <= profile.front_wheel_rate_limit_mps[ramp] + 1e-9
+    approach = profile.speed_mps[ramp - 80 : ramp]  # the 20 m before the curvature ramp
     assert np.all(np.diff(approach) < 0.0)
     assert approach[0] > 3.0 + profile.speed_mps[entry]
-    assert LIMIT_NAMES[profile.binding_limit[entry - 10]] == "deceleration"
+    assert LIMIT_NAMES[profile.binding_limit[ramp - 10]] == "deceleration"
 
 
 def test_standstill_start_gets_the_minimum_start_speed() -> None:
@@ -94,3 +101,38 @@ def test_bad_input_is_rejected() -> None:
         plan_speed_profile(np.zeros(3), np.zeros(3), 5.0, 1.0, 0.85, WHEELBASE, R_MIN, CONFIG)
     with pytest.raises(ValueError, match="max_deceleration_mps2"):
         SpeedProfileConfig(max_deceleration_mps2=0.0).validate()
+
+
+def test_front_wheel_rate_limit_is_the_budget_over_wheelbase_times_curvature_rate() -> None:
+    assert math.degrees(PAPER_FRONT_WHEEL_RATE_RADPS) == pytest.approx(9.4)
+    s = 0.25 * np.arange(401)
+    curvature = 0.01 * s  # d kappa/ds = 0.01 1/m^2 everywhere
+    limit = front_wheel_rate_speed_limit(s, curvature, WHEELBASE, PAPER_FRONT_WHEEL_RATE_RADPS)
+    np.testing.assert_allclose(limit, PAPER_FRONT_WHEEL_RATE_RADPS / (WHEELBASE * 0.01))
+    assert 3.6 * limit[0] == pytest.approx(22.2, abs=0.1)
+    assert np.all(np.isinf(front_wheel_rate_speed_limit(s, np.full(len(s), 0.1), WHEELBASE, 0.1)))
+
+
+def test_wavy_path_keeps_the_front_wheel_rate_within_budget() -> None:
+    # +-0.1 1/m every 10 m (the old park): 21 deg/s of front-wheel rate at 25 km/h unlimited.
+    s = 0.25 * np.arange(1200)
+    curvature = 0.1 * np.sin(2.0 * math.pi * s / 20.0)
+    _, profile = _profile(curvature, 50.0, 8.0)
+    speed = profile.speed_mps
+    assert np.all(speed <= profile.front_wheel_rate_limit_mps + 1e-9)
+    demanded_rate = WHEELBASE * np.abs(np.gradient(curvature, s)) * speed
+    assert np.max(demanded_rate) <= CONFIG.max_front_wheel_rate_radps * (1.0 + 1e-9)
+    assert np.max(demanded_rate) > 0.95 * CONFIG.max_front_wheel_rate_radps  # it binds, not overly tight
+    rate_bound = [i for i, b in enumerate(profile.binding_limit) if LIMIT_NAMES[b] == "front_wheel_rate"]
+    assert rate_bound
+    # Where the curvature peaks (d kappa/ds = 0) the curve limit binds instead.
+    peak = int(np.argmin(np.abs(s - 105.0)))
+    assert speed[peak] <= profile.curve_limit_mps[peak] + 1e-9
+    # A larger budget allows more speed on the ramps, never less anywhere.
+    wider = plan_speed_profile(
+        s, curvature, 50.0 / 3.6, 8.0, 0.85, WHEELBASE, R_MIN,
+        SpeedProfileConfig(max_front_wheel_rate_radps=2.0 * PAPER_FRONT_WHEEL_RATE_RADPS),
+    )
+    assert np.all(wider.speed_mps >= speed - 1e-9) and np.max(wider.speed_mps - speed) > 0.5
+    with pytest.raises(ValueError, match="max_front_wheel_rate_radps"):
+        SpeedProfileConfig(max_front_wheel_rate_radps=0.0).validate()

@@ -1,10 +1,10 @@
-# Short scenario for fast end-to-end tests: about 50 m of path, three obstacles.
+# Short scenario for fast end-to-end tests: about 48 m of path, three obstacles, two moderate bends.
 name: short
 description: >-
   60 m x 30 m lot, three obstacles passed on alternate sides; about 50 m of path with a peak
-  smoothed curvature of about 0.125 1/m.
+  smoothed curvature of about 0.04 1/m (trackable within the front-wheel rate budget at 30 km/h).
 bounds_m: [0.0, 0.0, 60.0, 30.0]
-start: {x_m: 5.0, y_m: 12.0, yaw_rad: 0.05}
+start: {x_m: 5.0, y_m: 12.0, yaw_rad: 0.44}
 goal: {x_m: 52.0, y_m: 15.0, yaw_rad: 0.0}
 road_adhesion_mu: 0.85
 set_speed_kmh: 30.0

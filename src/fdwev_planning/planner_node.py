@@ -69,6 +69,7 @@ SMOOTHING_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "fit_spacing_m": ("spacing of the spline samples the quintic windows are fitted to [m]", 0.05, 20.0),
     "window_points": ("points per quintic window (paper: 10)", 7, 1000),
     "resample_step_m": ("arc-length step of the output path [m]", 0.01, 10.0),
+    "join_continuity_order": ("highest derivative joined at window joins (2: curvature, 3: its rate)", 2, 3),
 }
 SPEED_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "curve_speed_factor": ("lambda_d of the curve speed limit (paper: 0.65)", 1e-3, 2.0),
@@ -76,6 +77,10 @@ SPEED_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "max_acceleration_mps2": ("acceleration limit of the forward pass [m/s^2]", 1e-3, 20.0),
     "max_deceleration_mps2": ("deceleration limit of the backward pass [m/s^2]", 1e-3, 20.0),
     "min_start_speed_mps": ("reference speed of the first point from standstill [m/s]", 1e-3, 50.0),
+    "max_front_wheel_rate_radps": (
+        "front-wheel rate budget of the speed limit V <= rate / (L |dkappa/ds|) (paper's MPC: 0.47 deg "
+        "per 0.05 s) [rad/s]", 1e-4, 10.0,
+    ),
 }
 PLANNER_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "safety_margin_m": ("added to the vehicle radius when inflating obstacles [m]", 0.0, 50.0),

@@ -38,17 +38,25 @@ _COEFFS = POLYNOMIAL_ORDER + 1
 @dataclass(frozen=True)
 class SmoothingConfig:
     #: Spacing of the spline samples the quintic windows are fitted to [m].
-    fit_spacing_m: float = 1.5
+    fit_spacing_m: float = 4.0
     #: Points per quintic window (paper: every 10 points).
     window_points: int = 10
     #: Arc-length step of the output path (uniform; the largest step <= this value) [m].
     resample_step_m: float = 0.25
+    #: Highest derivative of x, y made equal at the window joins: 2 makes position, heading and
+    #: curvature continuous; 3 also the curvature's arc-length rate d kappa/ds, which the front
+    #: wheels follow in time (a step in it is a step in the demanded steering rate).
+    join_continuity_order: int = 3
 
     def validate(self) -> None:
         for name in ("fit_spacing_m", "resample_step_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"SmoothingConfig.{name} must be a positive finite number, got {value}")
+        if self.join_continuity_order not in (2, 3):
+            raise ValueError(
+                f"SmoothingConfig.join_continuity_order must be 2 or 3, got {self.join_continuity_order}"
+            )
         if self.window_points < _COEFFS + 1:
             raise ValueError(
                 f"SmoothingConfig.window_points must be >= {_COEFFS + 1} (a quintic has {_COEFFS} "
@@ -132,11 +140,12 @@ def spline_samples(points: np.ndarray, spacing_m: float, window_points: int) -> 
 
 
 def fit_piecewise_quintic(
-    samples: np.ndarray, window_points: int, natural_ends: bool = True
+    samples: np.ndarray, window_points: int, natural_ends: bool = True, continuity_order: int = 2
 ) -> PiecewiseQuintic:
-    """C2-constrained least-squares quintics over windows of ``window_points`` samples.
+    """C2- (or C3-) constrained least-squares quintics over windows of ``window_points`` samples.
 
-    ``natural_ends`` adds zero-curvature conditions at the first and last sample.
+    ``natural_ends`` adds zero-curvature conditions at the first and last sample;
+    ``continuity_order`` is the highest derivative joined (2 or 3).
     """
     intervals = window_points - 1
     n = len(samples)
@@ -170,7 +179,7 @@ def fit_piecewise_quintic(
         return row
 
     for k in range(m - 1):
-        for order in range(3):  # value, first and second derivative in sigma
+        for order in range(continuity_order + 1):  # value, first, second (third) derivative in sigma
             rows.append(derivative_row(k, 1.0, order) - derivative_row(k + 1, 0.0, order))
             values.append(np.zeros(2))
     rows.append(derivative_row(0, 0.0, 0))
@@ -197,7 +206,9 @@ def smooth_path(points: np.ndarray, config: SmoothingConfig) -> SmoothedPath:
     """Spline + piecewise quintic smoothing of the APF points, resampled at a uniform step."""
     config.validate()
     samples = spline_samples(points, config.fit_spacing_m, config.window_points)
-    curve = fit_piecewise_quintic(samples, config.window_points)
+    curve = fit_piecewise_quintic(
+        samples, config.window_points, continuity_order=config.join_continuity_order
+    )
     # Arc length of the fitted curve on a fine sigma grid (Gauss-Legendre per cell).
     cells = max(math.ceil(curve.knots[-1] / (0.25 * config.resample_step_m)), 8)
     edges = np.linspace(0.0, curve.knots[-1], cells + 1)

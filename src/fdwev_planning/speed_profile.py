@@ -15,6 +15,15 @@ Point-wise limits at each path point, with curvature kappa (radius R = 1/|kappa|
   limit, a speed limit ``V <= sqrt(0.4 g / |kappa|)``; the second does not depend on speed: where
   ``|kappa| > 1 / R_min`` no speed makes the path drivable and the profile reports it.
 
+* front-wheel-rate limit (an addition to the paper's limits): a path whose curvature changes
+  along the arc asks the front wheels to turn at ``d delta/dt = L |d kappa/ds| V`` (kinematic
+  steering ``delta = L kappa``, differentiated along the path at speed V), so
+  ``V <= rate / (L |d kappa/ds|)``. The default rate is the kinematic consequence of the MPC's
+  rate constraint (paper, section 4.2: ``|Delta delta_f| <= 0.47 deg`` per 0.05 s control step,
+  9.4 deg/s): faster than that, no controller within the paper's actuator limits can follow the
+  path, however small its curvature. ``d kappa/ds`` is the central difference of the sampled
+  curvature (one-sided at the ends).
+
 ``V_ref = min(V_set, limits)``; then a forward pass (``v_{i+1}^2 <= v_i^2 + 2 a_max ds``) from
 the start speed and a backward pass (``v_i^2 <= v_{i+1}^2 + 2 d_max ds``) from 0 at the goal, so
 the car brakes before tight curves and stops at the goal. The reference acceleration of a point is
@@ -30,7 +39,13 @@ import numpy as np
 
 from fdwev_common.vehicle_params import GRAVITY_MPS2
 
-LIMIT_NAMES = ("set_speed", "curve", "kinematic", "front_wheel_angle", "acceleration", "deceleration")
+LIMIT_NAMES = (
+    "set_speed", "curve", "kinematic", "front_wheel_angle", "front_wheel_rate",
+    "acceleration", "deceleration",
+)
+
+#: The MPC's front-wheel-angle increment limit per control step (paper, section 4.2) as a rate.
+PAPER_FRONT_WHEEL_RATE_RADPS = math.radians(0.47) / 0.05
 
 
 @dataclass(frozen=True)
@@ -40,17 +55,20 @@ class SpeedProfileConfig:
     #: Lateral acceleration up to which the tyres stay linear, in g (paper: 0.4 g).
     linear_tyre_lateral_accel_g: float = 0.4
     #: Longitudinal acceleration limit of the forward pass [m/s^2].
-    max_acceleration_mps2: float = 1.5
+    max_acceleration_mps2: float = 2.0
     #: Deceleration limit of the backward pass (positive number) [m/s^2].
-    max_deceleration_mps2: float = 2.5
+    max_deceleration_mps2: float = 3.5
     #: Reference speed of the first point when the scenario starts at (near) standstill, so a
     #: speed loop that follows the reference at the vehicle's position gets it moving [m/s].
     min_start_speed_mps: float = 1.0
+    #: Front-wheel rate budget of the front-wheel-rate limit: the paper's 0.47 deg per 0.05 s
+    #: MPC step (9.4 deg/s, 0.164 rad/s) [rad/s].
+    max_front_wheel_rate_radps: float = PAPER_FRONT_WHEEL_RATE_RADPS
 
     def validate(self) -> None:
         for name in (
             "curve_speed_factor", "linear_tyre_lateral_accel_g", "max_acceleration_mps2",
-            "max_deceleration_mps2", "min_start_speed_mps",
+            "max_deceleration_mps2", "min_start_speed_mps", "max_front_wheel_rate_radps",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -64,7 +82,8 @@ class SpeedProfile:
     curve_limit_mps: np.ndarray
     kinematic_limit_mps: np.ndarray
     front_wheel_angle_limit_mps: np.ndarray
-    #: min(V_set, curve, kinematic, front-wheel-angle): the point-wise V_ref.
+    front_wheel_rate_limit_mps: np.ndarray
+    #: min(V_set, curve, kinematic, front-wheel-angle, front-wheel-rate): the point-wise V_ref.
     point_limit_mps: np.ndarray
     #: Index into LIMIT_NAMES of what sets each point's speed.
     binding_limit: np.ndarray
@@ -106,6 +125,18 @@ def front_wheel_angle_speed_limit(
     return np.where(infeasible, 0.0, limit), infeasible
 
 
+def front_wheel_rate_speed_limit(
+    arc_length_m: np.ndarray, curvature_1pm: np.ndarray, wheelbase_m: float, max_front_wheel_rate_radps: float
+) -> np.ndarray:
+    """V <= rate / (L |d kappa/ds|): the front wheels follow the path's curvature change in time
+    (inf where the curvature is constant)."""
+    s = np.asarray(arc_length_m, dtype=float)
+    kappa = np.asarray(curvature_1pm, dtype=float)
+    kappa_rate = np.abs(np.gradient(kappa, s)) if len(s) > 1 else np.zeros(len(s))
+    with np.errstate(divide="ignore"):
+        return max_front_wheel_rate_radps / (wheelbase_m * kappa_rate)
+
+
 def plan_speed_profile(
     arc_length_m: np.ndarray,
     curvature_1pm: np.ndarray,
@@ -129,7 +160,11 @@ def plan_speed_profile(
     steering, infeasible = front_wheel_angle_speed_limit(
         curvature_1pm, config.linear_tyre_lateral_accel_g, wheelbase_m, min_turn_radius_m
     )
-    stacked = np.vstack([np.full(len(s), set_speed_mps), curve, kinematic, steering])
+    steering_rate = front_wheel_rate_speed_limit(
+        s, curvature_1pm, wheelbase_m, config.max_front_wheel_rate_radps
+    )
+    # Row order = LIMIT_NAMES order, so argmin names the binding limit.
+    stacked = np.vstack([np.full(len(s), set_speed_mps), curve, kinematic, steering, steering_rate])
     point_limit = stacked.min(axis=0)
     binding = stacked.argmin(axis=0)
     speed = point_limit.copy()
@@ -156,6 +191,7 @@ def plan_speed_profile(
         curve_limit_mps=curve,
         kinematic_limit_mps=kinematic,
         front_wheel_angle_limit_mps=steering,
+        front_wheel_rate_limit_mps=steering_rate,
         point_limit_mps=point_limit,
         binding_limit=binding,
         infeasible_points=np.flatnonzero(infeasible),
