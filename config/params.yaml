@@ -9,3 +9,10 @@ sim:
   ros__parameters:
     control_period_s: 0.02
     sensing_delay_s: 0.065
+tracker:
+  ros__parameters:
+    # The paper's T_delay exists once in the loop: the sim delays its sensing by it
+    # (sim.sensing_delay_s above), so the CC's own delay blocks, which model that same sensor
+    # delay in the paper's co-simulation, are set to 0 here instead of counting it twice.
+    cc.current_deviation_delay_s: 0.0
+    cc.preview_delay_s: 0.0

@@ -27,10 +27,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fdwev_msgs.msg import SteeringCommand, WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
 from fdwev_common.node_runtime import run_node
+from fdwev_common.qos import STREAM_QOS
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_control.allocation import (
     PARAM_DOCS,
@@ -89,7 +89,7 @@ class ChassisNode(Node):
         self._allocator = ChassisAllocator(
             load_vehicle_params(self._params["vehicle_file"] or None), config_from(self._params.values)
         )
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+        qos = STREAM_QOS
         self._wheel_pub = self.create_publisher(WheelCommand, "/chassis/wheel_cmd", qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self.create_subscription(SteeringCommand, "/control/steering_cmd", self._on_steering, qos)

@@ -24,12 +24,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet
 from fdwev_common.node_runtime import run_node
 from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_control import fuzzy_preview, preview
 from fdwev_control.preview import PreviewComputer
 from fdwev_control.tracking import PreviewInfo
@@ -68,13 +68,8 @@ class PreviewNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._params = ParameterSet(self, parameter_specs(), on_change=self._on_parameters)
         self._computer = computer_from(self._params.values)
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
-        latched = QoSProfile(
-            reliability=ReliabilityPolicy.RELIABLE,
-            history=HistoryPolicy.KEEP_LAST,
-            depth=1,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
+        qos = STREAM_QOS
+        latched = LATCHED_QOS
         self._preview_pub = self.create_publisher(PreviewState, "/control/preview", qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self.create_subscription(ReferenceTrajectory, "/planning/trajectory", self._on_trajectory, latched)

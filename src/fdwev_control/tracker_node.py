@@ -38,12 +38,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
 from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
 from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
 from fdwev_control import cc_controller
 from fdwev_control.tracking import PathTracker, PreviewInfo, TrackingInput
@@ -137,13 +137,8 @@ class TrackerNode(Node):
         self._vehicle = load_vehicle_params(self._params["vehicle_file"] or None)
         self._controller_name = self._params["controller"]
         self._controller = CONTROLLERS[self._controller_name](self._vehicle, self._params.values)
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
-        latched = QoSProfile(
-            reliability=ReliabilityPolicy.RELIABLE,
-            history=HistoryPolicy.KEEP_LAST,
-            depth=1,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
+        qos = STREAM_QOS
+        latched = LATCHED_QOS
         self._cmd_pub = self.create_publisher(SteeringCommand, "/control/steering_cmd", qos)
         self._status_pub = self.create_publisher(ControllerStatus, "/control/status", qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos)

@@ -25,12 +25,17 @@ def fdwev_message_definitions() -> dict[str, str]:
     return {f"{PACKAGE}/msg/{f.stem}": f.read_text(encoding="utf-8") for f in files}
 
 
-@lru_cache(maxsize=1)
-def fdwev_typestore() -> Typestore:
-    """The ROS 2 Jazzy typestore with every fdwev_msgs type registered."""
+def make_fdwev_typestore() -> Typestore:
+    """A new ROS 2 Jazzy typestore with every fdwev_msgs type registered (yours to extend)."""
     store = get_typestore(Stores.ROS2_JAZZY)
     types: dict = {}
     for name, text in fdwev_message_definitions().items():
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store
+
+
+@lru_cache(maxsize=1)
+def fdwev_typestore() -> Typestore:
+    """The shared, read-only use typestore with every fdwev_msgs type registered."""
+    return make_fdwev_typestore()

@@ -32,12 +32,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fdwev_msgs.msg import WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
 from fdwev_common.node_runtime import run_node
+from fdwev_common.qos import STREAM_QOS
 from fdwev_common.scenario import load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
 from fdwev_msgs_py.conversions import (
@@ -132,7 +132,7 @@ class SimNode(Node):
         self._floor_var = float(p["covariance_floor_std"]) ** 2
         self._noise = self._runner.config.noise
 
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+        qos = STREAM_QOS
         self._clock_pub = self.create_publisher(Clock, "/clock", qos)
         self._odom_pub = self.create_publisher(Odometry, "/vehicle/odom", qos)
         self._imu_pub = self.create_publisher(Imu, "/vehicle/imu", qos)

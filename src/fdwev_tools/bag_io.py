@@ -339,16 +339,9 @@ class TypeCatalogue:
 
 def _fresh_typestore() -> Typestore:
     """A private copy of the fdwev typestore (so that registering more types touches no one else)."""
-    from rosbags.typesys import Stores, get_typestore
+    from fdwev_msgs_py.bag_types import make_fdwev_typestore
 
-    from fdwev_msgs_py.bag_types import fdwev_message_definitions
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict = {}
-    for name, text in fdwev_message_definitions().items():
-        types.update(get_types_from_msg(text, name))
-    store.register(types)
-    return store
+    return make_fdwev_typestore()
 
 
 def _nested_type_names(fdesc: object) -> list[str]:

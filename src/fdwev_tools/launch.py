@@ -151,23 +151,28 @@ class Supervisor:
         return None
 
     def stop_all(self) -> None:
-        """Stop every child within about 2 s; the recorder last, so it keeps the final messages."""
-        ordered = [c for c in self.children if c[0] != "recorder"] + [
-            c for c in self.children if c[0] == "recorder"
-        ]
-        for _name, proc in ordered:
-            if proc.poll() is None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGINT)
+        """Stop every child within about 2 s: the graph first, then the recorder, so that it
+        still takes the graph's last messages (the final run state among them)."""
+        graph = [proc for name, proc in self.children if name != "recorder"]
+        recorder = [proc for name, proc in self.children if name == "recorder"]
         deadline = time.monotonic() + STOP_GRACE_S
-        for _name, proc in ordered:
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        for _name, proc in ordered:
+        self._interrupt_and_wait(graph, time.monotonic() + 0.6 * STOP_GRACE_S)
+        self._interrupt_and_wait(recorder, deadline)
+        for proc in graph + recorder:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(proc.pid, signal.SIGKILL)
             with contextlib.suppress(subprocess.TimeoutExpired):
-                proc.wait(timeout=1.0)
+                proc.wait(timeout=0.5)
+
+    @staticmethod
+    def _interrupt_and_wait(procs: list[subprocess.Popen], deadline: float) -> None:
+        for proc in procs:
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGINT)
+        for proc in procs:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
 
 
 def _init_rclpy(params_file: Path) -> Any:
@@ -269,6 +274,10 @@ class GraphRun:
 
     def stop(self) -> None:
         """Stop every node and process; safe to call twice."""
+        if self._nodes:  # single process: deliver what is in flight (the final run state)
+            deadline = time.monotonic() + 0.3
+            while time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.02)
         self.supervisor.stop_all()
         for node in reversed([self.node, *self._nodes]):
             with contextlib.suppress(Exception):
