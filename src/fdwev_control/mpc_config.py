@@ -48,6 +48,12 @@ class MpcConfig:
     road_adhesion_mu: float = 0.85
     #: Front tyre slip angle bound.
     max_front_slip_angle_rad: float = math.radians(2.5)
+    #: Delay compensation (not in the paper, whose co-simulation had none to compensate): the
+    #: measured state is this old [s] (the sim's sensing_delay_s) ...
+    sensing_delay_s: float = 0.0
+    #: ... and a new command acts on the wheels this much later [s] (the steering actuator's lag,
+    #: taken as a dead time). The state is predicted over their sum before the QP (mpc_controller).
+    actuator_delay_s: float = 0.0
     #: OSQP: iteration cap, wall-clock limit (0: none, deterministic), tolerances.
     solver_max_iterations: int = 4000
     solver_time_limit_s: float = 0.0
@@ -108,6 +114,14 @@ PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "lateral_acceleration_factor": ("yaw-rate bound |phi_dot| <= factor * mu * g / V_x", 0.01, 1.0),
     "road_adhesion_mu": ("road adhesion mu of the yaw-rate bound", 0.05, 1.5),
     "max_front_slip_angle_rad": ("front tyre slip angle bound [rad]", 1.0e-4, math.radians(15.0)),
+    "sensing_delay_s": (
+        "age of the measured state [s], compensated by predicting the state forward (sim.sensing_delay_s)",
+        0.0, 0.5,
+    ),
+    "actuator_delay_s": (
+        "delay of a command at the wheels [s] (the steering actuator's lag), predicted over likewise",
+        0.0, 0.5,
+    ),
     "solver_max_iterations": ("OSQP iteration cap per solve", 10, 100000),
     "solver_time_limit_s": ("OSQP wall-clock limit per solve [s]; 0 = none (deterministic)", 0.0, 1.0),
     "solver_eps_abs": ("OSQP absolute tolerance (objective scaled by 1/R)", 1.0e-12, 1.0e-2),

@@ -68,7 +68,7 @@ import numpy as np
 from fdwev_common.lateral_model import LinearBicycle
 from fdwev_common.vehicle_params import VehicleParams
 from fdwev_control.mpc_config import PARAM_DOCS, MpcConfig
-from fdwev_control.mpc_model import preview_yaw_rate_demand
+from fdwev_control.mpc_model import predict_state_over_delay, preview_yaw_rate_demand
 from fdwev_control.mpc_qp import CondensedQp, CondensedQpBuilder, OsqpCondensedSolver, QpSolution
 from fdwev_control.tracking import TrackingInput, TrackingOutput
 
@@ -125,6 +125,8 @@ class MpcTracker:
         self._steer_rad = 0.0
         self._last_stamp_s: float | None = None
         self._plan: _Plan | None = None
+        #: Commands sent, as (stamp, angle) from that stamp on, while delay compensation needs them.
+        self._sent: list[tuple[float, float]] = []
 
     def reset(self, front_wheel_angle_rad: float) -> None:
         """Forget the plan and the warm start; continue from this angle (bumpless switch)."""
@@ -133,6 +135,7 @@ class MpcTracker:
         self._steer_rad = float(front_wheel_angle_rad)
         self._last_stamp_s = None
         self._plan = None
+        self._sent.clear()
         self._solver.forget_warm_start()
         self.last_qp = None
         self.last_solution = None
@@ -206,9 +209,52 @@ class MpcTracker:
             active_constraints=clipped, cost=0.0,
         )
 
+    def _record_sent(self, stamp_s: float) -> None:
+        """Remember the command just sent while the delay compensation can still need it."""
+        horizon = self.config.sensing_delay_s + self.config.actuator_delay_s
+        if horizon <= 0.0 or not math.isfinite(stamp_s):
+            return
+        if self._sent and stamp_s <= self._sent[-1][0]:
+            return
+        self._sent.append((stamp_s, self._steer_rad))
+        # Keep the newest command older than the window (it still acts at the window's start).
+        while len(self._sent) > 1 and self._sent[1][0] <= stamp_s - horizon:
+            self._sent.pop(0)
+
+    def _compensate_delays(self, state: np.ndarray, inp: TrackingInput) -> tuple[np.ndarray, float]:
+        """The state when this tick's command reaches the wheels, and the arc length then.
+
+        The measurement describes ``stamp - sensing_delay_s``; a command sent now acts from
+        ``stamp + actuator_delay_s`` on. Over that interval the wheels follow the commands
+        already sent, delayed by ``actuator_delay_s`` (the last one held); see
+        :func:`fdwev_control.mpc_model.predict_state_over_delay`. Before the first command
+        after a reset, the reset angle.
+        """
+        cfg = self.config
+        duration = cfg.sensing_delay_s + cfg.actuator_delay_s
+        p = inp.preview
+        if duration <= 0.0:
+            return state, p.arc_length_m
+        if self._sent:
+            stamps = np.array([t for t, _ in self._sent])
+            angles = np.array([a for _, a in self._sent])
+        else:
+            stamps, angles = np.zeros(1), np.array([self._steer_rad])
+        # Relative to the measured state's instant, when each command reaches the wheels.
+        change_times = stamps - (inp.stamp_s - cfg.sensing_delay_s) + cfg.actuator_delay_s
+        return predict_state_over_delay(
+            self.bicycle, state, inp.vx_mps, inp.path, p.arc_length_m, duration, change_times, angles,
+        )
+
     # -- the tick ----------------------------------------------------------------------------------------
     def step(self, inp: TrackingInput) -> TrackingOutput:
-        """One MPC tick: rebuild the model at V_x, update the QP, solve, move along dU_0."""
+        """One MPC tick: predict the state over the delays (if configured), rebuild the model at
+        V_x, update the QP, solve, move along dU_0."""
+        output = self._tick(inp)
+        self._record_sent(inp.stamp_s)
+        return output
+
+    def _tick(self, inp: TrackingInput) -> TrackingOutput:
         invalid = self._invalid_field(inp)
         vx = inp.vx_mps if math.isfinite(inp.vx_mps) else 0.0
         if invalid is not None:
@@ -226,8 +272,9 @@ class MpcTracker:
         p = inp.preview
         # Paper signs: dy = -lateral_deviation_m, dphi = -heading_error_rad (lateral_model docstring).
         state = np.array([-p.lateral_deviation_m, inp.vy_mps, -p.heading_error_rad, inp.yaw_rate_radps])
+        state, arc_length_m = self._compensate_delays(state, inp)
         demand = preview_yaw_rate_demand(
-            inp.path, p.arc_length_m, vx, cfg.sample_time_s, cfg.prediction_horizon
+            inp.path, arc_length_m, vx, cfg.sample_time_s, cfg.prediction_horizon
         )
         qp = self._builder.build(state, self._steer_rad, vx, p.preview_distance_m, demand)
         solution = self._solver.solve(qp)

@@ -14,6 +14,7 @@ control horizon: ``u(k+j) = u(k+Nc-1)`` for j >= Nc.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,3 +182,44 @@ def preview_yaw_rate_demand(
     curvature = np.interp(arc, path.s, path.curvature)
     curvature[arc > path.length_m] = 0.0
     return curvature * speeds
+
+
+def predict_state_over_delay(
+    bicycle: LinearBicycle,
+    state: np.ndarray,
+    vx_mps: float,
+    path: ReferencePath,
+    arc_length_m: float,
+    duration_s: float,
+    steer_change_times_s: np.ndarray,
+    steer_angles_rad: np.ndarray,
+    max_substep_s: float = 0.01,
+) -> tuple[np.ndarray, float]:
+    """The error state ``duration_s`` after the measured one, and the arc length then.
+
+    Delay compensation (not in the paper): the section-2 error model is integrated exactly (ZOH,
+    equal substeps of at most ``max_substep_s``) at constant V_x with the wheel angle that acts
+    at each substep's midpoint, ``steer_angles_rad[j]`` from ``steer_change_times_s[j]`` on
+    (times relative to the measured state's instant, ascending; the first angle also before its
+    time), and the yaw-rate demand ``kappa(s) V_x`` of the path at the midpoint's arc length
+    (straight beyond the path's end). The arc length advances by ``V_x duration_s``.
+    """
+    if duration_s <= 0.0:
+        return np.asarray(state, dtype=float), float(arc_length_m)
+    vx = model_speed_mps(vx_mps)
+    steps = max(1, math.ceil(duration_s / max_substep_s - 1.0e-9))
+    substep = duration_s / steps
+    a, b = bicycle.error_dynamics(vx)
+    ad, bd = discretise_zoh(a, b, substep)
+    mid_times = (np.arange(steps) + 0.5) * substep
+    index = np.searchsorted(steer_change_times_s, mid_times, side="right") - 1
+    steer = np.asarray(steer_angles_rad, dtype=float)[np.clip(index, 0, None)]
+    speed = max(vx_mps, 0.0)
+    arc = arc_length_m + speed * mid_times
+    curvature = np.interp(arc, path.s, path.curvature)
+    curvature[arc > path.length_m] = 0.0
+    inputs = np.column_stack((steer, curvature * speed))
+    x = np.asarray(state, dtype=float).copy()
+    for u in inputs:
+        x = ad @ x + bd @ u
+    return x, float(arc_length_m + speed * duration_s)
