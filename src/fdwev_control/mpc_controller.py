@@ -45,6 +45,16 @@ Control period versus model step
     first move is not squeezed into a fraction of a step (which would keep the rate bound active
     on almost every tick). The first call after :meth:`MpcTracker.reset` keeps the reset angle
     (dt unknown; bumpless) and forms the plan.
+Delay compensation (not in the paper; off by default)
+    The paper's co-simulation had no delay to compensate; the graph has two: the odometry
+    describes the state ``sensing_delay_s`` ago (sim.sensing_delay_s, 0.065 s) and a command
+    reaches the wheels about ``actuator_delay_s`` later (the steering lag, 0.05 s). With either
+    set, the measured error state is first predicted over their sum with the model and the
+    commands already sent (:func:`fdwev_control.mpc_model.predict_state_over_delay`), and the
+    QP and the yaw-rate preview start from that state and arc length. In the full graph on the
+    park scenario this cut the max |lateral deviation| from 0.387 to 0.090 m at 30 km/h and from
+    0.388 to 0.099 m at 50 km/h: without it the MPC, which is steering-rate bound through the
+    S-bend, began unwinding the second bend late and overshot.
 Fallback
     On primal infeasibility of the soft problem, dual infeasibility, maximum iterations, time
     limit, a non-finite solution or a non-finite input, the command follows the last good plan's
