@@ -3,7 +3,8 @@
 Figures (linear model, vehicle.yaml, paper defaults): from 0.5 m on a straight the deviation
 overshoots to about -0.16 m, then the I loop (K_i = 1.5 1/s, see cc_controller's docstring)
 keeps a limit cycle of about +-0.15 m; without the I loop it converges to < 5 mm in 20 s. On arcs the
-G_out = 0.8 preview law leaves a steady offset to the inside of about 0.5 m.
+G_out = 0.8 preview law leaves a steady offset below 0.1 m with the fuzzy defaults' short preview
+(about 0.5 m to the inside with a 1-2.4 s preview).
 """
 
 from __future__ import annotations
@@ -61,4 +62,5 @@ def test_bounded_and_steady_on_a_constant_curvature_arc(radius: float, speed: fl
     assert np.abs(d).max() < 0.7
     last = d[result.time_s >= result.time_s[-1] - 3.0]
     assert np.ptp(last) < 0.01, "must settle, not oscillate"
-    assert np.all(d <= 1e-3), "the offset is to the inside of the bend (right of a left-hand arc)"
+    # With the short preview of the fuzzy defaults the steady offset in the bend is small.
+    assert np.abs(last).max() < 0.1

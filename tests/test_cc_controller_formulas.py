@@ -15,6 +15,7 @@ from fdwev_control.cc_controller import (
     CcConfig,
     CcTracker,
     TransportDelay,
+    predicted_deviations,
     preview_curvature,
     slip_compensated_offset,
 )
@@ -138,3 +139,26 @@ def test_config_rejects_out_of_range_values() -> None:
         CcConfig(preview_gain_linear=1.5)
     with pytest.raises(ValueError, match="integral_gain"):
         dataclasses.replace(CcConfig(), integral_gain=float("nan"))
+
+
+def test_unscaled_path_term_keeps_g_out_off_the_path_bend_only() -> None:
+    # Vehicle 0.1 m right of the straight (deviation -0.1: the paper's Delta y = +0.1), aligned
+    # with it; y_L2 = 0.3 m, of which Delta y + L sin(Delta phi) = 0.1 is feedback and 0.2 the path.
+    base = {"current_deviation_delay_s": 0.0, "preview_delay_s": 0.0, "integral_gain": 0.0,
+            "front_wheel_rate_limit_radps": 10.0}
+    letter = CcTracker(VEHICLE, CcConfig(**base))
+    option = CcTracker(VEHICLE, CcConfig(**base, unscaled_path_term=True))
+    inp = _input(0.0, deviation=-0.1, offset=0.3)
+    assert letter.step(inp).curvature_1pm == pytest.approx(0.8 * 2 * 0.3 / 100.0)
+    assert option.step(inp).curvature_1pm == pytest.approx(2 * 0.2 / 100.0 + 0.8 * 2 * 0.1 / 100.0)
+
+
+def test_advance_block_predicts_the_deviation_from_the_measured_motion() -> None:
+    # On the straight along x, moving left at 0.5 m/s: 0.1 s ahead the vehicle is 0.05 m further
+    # left, and the path 10 m ahead lies 0.05 m more to its right.
+    info = PreviewInfo(1.0, 10.0, 0.0, 0.2, 0.0, 0.0, 0.0, -0.2, 10.0, 0.0)
+    inp = TrackingInput(0.0, 0.0, 0.2, 0.0, 10.0, 0.5, 0.0, info, PATH)
+    deviation, heading_error, offset = predicted_deviations(inp, 0.1)
+    assert deviation == pytest.approx(0.25)
+    assert heading_error == pytest.approx(0.0)
+    assert offset == pytest.approx(-0.25)

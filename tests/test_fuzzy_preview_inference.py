@@ -27,7 +27,7 @@ def test_preview_time_falls_as_curvature_rises() -> None:
     for deviation in (0.0, 0.15, 0.3, 0.6, 1.5):
         tp = np.array([fuzzy.preview_time_s(deviation, k) for k in curvatures])
         assert np.all(np.diff(tp) <= MONOTONE_TOLERANCE_S), deviation
-        assert tp[0] - tp[-1] > 0.5, "a tight curve must shorten the preview clearly"
+        assert tp[0] - tp[-1] > 0.3, "a tight curve must shorten the preview clearly"
 
 
 def test_preview_time_falls_as_deviation_grows() -> None:
@@ -41,13 +41,14 @@ def test_preview_time_falls_as_deviation_grows() -> None:
 def test_preview_time_stays_within_bounds_and_matches_the_paper_on_tight_curves() -> None:
     fuzzy = FuzzyPreview()
     low, high = fuzzy.bounds_s
-    assert low == pytest.approx(0.8, abs=1e-6) and high == pytest.approx(2.4, abs=1e-6)
+    assert low == pytest.approx(0.4, abs=1e-6) and high == pytest.approx(1.3, abs=1e-6)
     rng = np.random.default_rng(7)
     for deviation, curvature in rng.uniform([0.0, 0.0], [5.0, 1.0], size=(500, 2)):
         assert low - 1e-9 <= fuzzy.preview_time_s(deviation, curvature) <= high + 1e-9
-    # The paper: T_p mostly about 1 s on the tight curves (curvature about 0.1 1/m).
-    assert fuzzy.preview_time_s(0.05, 0.1) == pytest.approx(1.0, abs=0.1)
-    assert fuzzy.preview_time_s(0.0, 0.0) == pytest.approx(2.4, abs=1e-6)
+    # Short on tight curves (the paper's about 1 s, shortened: see the module docstring), long on
+    # a straight with the vehicle on the path.
+    assert fuzzy.preview_time_s(0.05, 0.1) == pytest.approx(0.6, abs=0.05)
+    assert fuzzy.preview_time_s(0.0, 0.0) == pytest.approx(1.3, abs=1e-6)
 
 
 def _reference_skfuzzy(config: FuzzyPreviewConfig, deviation: float, curvature: float) -> float:
@@ -107,5 +108,5 @@ def test_config_rejects_gaps_bad_shapes_and_unknown_rule_terms() -> None:
 def test_rule_table_changes_the_output() -> None:
     base = FuzzyPreviewConfig()
     all_short = dataclasses.replace(base, rules=("short short short short",) * 3)
-    assert FuzzyPreview(all_short).preview_time_s(0.0, 0.0) == pytest.approx(1.0 + 0.1 / 3, abs=0.01)
+    assert FuzzyPreview(all_short).preview_time_s(0.0, 0.0) == pytest.approx(0.6, abs=0.01)
     assert len(PREVIEW_TERMS) == 5

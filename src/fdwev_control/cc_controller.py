@@ -36,6 +36,22 @@ mu = 0.85: V_ref^2 kappa <= 0.36 g) this gives G_out = 0.8 wherever the vehicle 
 speed, which matches section 5 (G_out = 0.8 at 30 km/h); 0.65 applies when the vehicle is faster
 than planned into a bend, as at 50 km/h where it "cannot be instantly lowered".
 
+G_out on the path term (option ``unscaled_path_term``, off by default): y_L2 holds the path's
+own bend over the preview distance (Delta y_L2 of eq. (6), about kappa L_eff^2 / 2) besides the
+vehicle's deviation. Scaling all of it by G_out < 1 also scales the curvature feed-forward, so
+in a steady bend the vehicle settles where 2 Delta y / L_eff^2 = kappa (1 - G_out) / G_out: with
+kappa = 0.04 1/m and L_eff = 17 m that is about 1.4 m, more than the integrator (held beyond
+0.2 m) can take back. With the option, G_out softens only the feedback on the deviation, which is
+what "to make the steering less aggressive" asks for, and the steady offset in a bend vanishes.
+
+Delay blocks (option ``delay_block``): the paper motivates the blocks by the sensor's delay and
+prints them as e^{s T_Delay}, a time *advance*; the issue text reads them as delays. Both are
+here: ``transport`` (default) reads each signal T_delay old; ``advance`` predicts it T_delay
+ahead by carrying the pose forward with the measured velocities and yaw rate
+(:func:`predicted_deviations`), so that against a plant whose sensing lags by T_delay (our sim)
+the controller acts on the present deviation. In the graph the sim carries the paper's
+T_delay = 0.065 s, and ``config/params.yaml`` chooses ``advance``.
+
 Reading of the I controller (a deviation from the letter of the paper, forced by stability):
 the paper writes ``kappa_dy = K_i * sum(Delta y)`` with K_i = 1.5 and gives neither the sample
 time of the sum nor units. Read literally as a curvature, ``kappa_dy = 1.5 1/(m^2 s) * integral(
@@ -85,13 +101,28 @@ class CcConfig:
     front_wheel_angle_limit_rad: float = math.radians(20.0)
     #: Front wheel angle rate limit [rad/s] (8 rad/s at the steering wheel with ratio 16).
     front_wheel_rate_limit_radps: float = 0.5
+    #: False (the paper's letter): G_out scales the whole slip-compensated y_L2. True: G_out
+    #: scales only its feedback part (Delta y + L_eff sin(Delta phi) - beta L_eff delta_f and the
+    #: local offset) and the path's own term Delta y_L2 of eq. (6) passes unscaled (see
+    #: "G_out on the path term" in the module docstring).
+    unscaled_path_term: bool = False
+    #: How the T_delay blocks act: "transport" (e^{-s T}: the signal T_delay old) or "advance"
+    #: (e^{+s T}, the paper's printed block: a first-order prediction T_delay ahead, which
+    #: compensates a sensing delay of T_delay; see "Delay blocks" in the module docstring).
+    delay_block: str = "transport"
 
     def __post_init__(self) -> None:
+        if self.delay_block not in DELAY_BLOCKS:
+            raise ValueError(f"CcConfig.delay_block must be one of {DELAY_BLOCKS}, got {self.delay_block!r}")
         for name, (_, lo, hi) in PARAM_DOCS.items():
             value = getattr(self, name)
+            if isinstance(value, str):
+                continue
             if not math.isfinite(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
                 raise ValueError(f"CcConfig.{name} must be finite and within [{lo}, {hi}], got {value}")
 
+
+DELAY_BLOCKS = ("transport", "advance")
 
 #: ``{field: (description, min, max)}`` for the tracker node's ``cc.<field>`` parameters.
 PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
@@ -112,6 +143,14 @@ PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "lateral_acceleration_threshold_mps2": ("ALatLimit threshold for G_out (paper 0.4 g) [m/s^2]", 0.0, 30.0),
     "front_wheel_angle_limit_rad": ("front wheel angle limit (paper simulations 20 deg) [rad]", 0.0, 1.0),
     "front_wheel_rate_limit_radps": ("front wheel angle rate limit [rad/s]", 0.001, 10.0),
+    "unscaled_path_term": (
+        "G_out on the feedback part of y_L2 only; the path's own term Delta y_L2 unscaled "
+        "(false: the paper's letter, G_out on all of y_L2)",
+        None,
+        None,
+    ),
+    "delay_block": ("T_delay blocks: 'transport' (signal T_delay old) or 'advance' (predicted T_delay ahead)",
+                    None, None),
 }
 
 
@@ -150,6 +189,25 @@ class TransportDelay:
         t0, t1 = self._stamps[0], self._stamps[1]
         weight = (target - t0) / (t1 - t0)
         return self._values[0] + weight * (self._values[1] - self._values[0])
+
+
+def predicted_deviations(inp: TrackingInput, advance_s: float) -> tuple[float, float, float]:
+    """e^{+s T}: the lateral deviation and y_L2 as they will be ``advance_s`` ahead.
+
+    The pose is carried forward with the measured body velocities and yaw rate (constant over
+    the short advance), then projected onto the path and previewed at the same L_eff.
+    Returns (lateral deviation, heading error [REP-103 signs], preview lateral offset y_L2).
+    """
+    p = inp.preview
+    yaw_mid = inp.yaw_rad + 0.5 * inp.yaw_rate_radps * advance_s
+    x = inp.x_m + (inp.vx_mps * math.cos(yaw_mid) - inp.vy_mps * math.sin(yaw_mid)) * advance_s
+    y = inp.y_m + (inp.vx_mps * math.sin(yaw_mid) + inp.vy_mps * math.cos(yaw_mid)) * advance_s
+    yaw = inp.yaw_rad + inp.yaw_rate_radps * advance_s
+    proj = inp.path.project(x, y, yaw, p.arc_length_m)
+    _, offset = inp.path.point_in_body_frame(
+        proj.arc_length_m + p.preview_distance_m, x, y, yaw, extrapolate=True
+    )
+    return proj.lateral_deviation_m, proj.heading_error_rad, offset
 
 
 def preview_curvature(preview_offset_m: float, preview_distance_m: float, gain: float) -> float:
@@ -206,8 +264,25 @@ class CcTracker:
         p = inp.preview
         active: list[str] = []
 
+        heading_error = p.heading_error_rad
+        preview_distance = p.preview_distance_m
+        if cfg.delay_block == "advance":
+            lateral_deviation, _, _ = predicted_deviations(inp, cfg.current_deviation_delay_s)
+            _, heading_error, preview_offset = predicted_deviations(inp, cfg.preview_delay_s)
+        else:
+            lateral_deviation = float(
+                self._deviation_delay.push(inp.stamp_s, np.array([p.lateral_deviation_m]))[0]
+            )
+            # y_L2 and the L_eff it was measured at travel through the delay together.
+            preview_offset, preview_distance = (
+                float(v)
+                for v in self._preview_delay.push(
+                    inp.stamp_s, np.array([p.preview_lateral_offset_m, p.preview_distance_m])
+                )
+            )
+
         # (1) current-deviation loop; the paper's Delta y is the path relative to the vehicle.
-        deviation = float(self._deviation_delay.push(inp.stamp_s, np.array([-p.lateral_deviation_m]))[0])
+        deviation = -lateral_deviation
         if abs(deviation) <= cfg.local_offset_limit_m:
             self._integral_m_s += deviation * dt
         else:
@@ -219,16 +294,22 @@ class CcTracker:
             active.append("local_offset_clamp")
         local_offset = cfg.integral_gain * self._integral_m_s
 
-        # (2) preview loop: y_L2 and the L_eff it was measured at travel through the delay together.
-        preview_offset, preview_distance = self._preview_delay.push(
-            inp.stamp_s, np.array([p.preview_lateral_offset_m, p.preview_distance_m])
-        )
+        # (2) preview loop.
         beta = self.model.slip_compensation_beta(inp.vx_mps)
         compensated = slip_compensated_offset(
             float(preview_offset), float(preview_distance), beta, self._front_wheel_angle_rad
         )
         gain = self.preview_gain(inp)
-        curvature_preview = preview_curvature(compensated, float(preview_distance), gain)
+        if cfg.unscaled_path_term:
+            # Eq. (6): y_L2 = Delta y_L2 + Delta y + L_eff sin(Delta phi); only the path's own
+            # term Delta y_L2 (what the path does ahead) is kept out of G_out.
+            feedback = -lateral_deviation - float(preview_distance) * math.sin(heading_error)
+            path_term = float(preview_offset) - feedback
+            curvature_preview = preview_curvature(
+                path_term, float(preview_distance), 1.0
+            ) + preview_curvature(compensated - path_term, float(preview_distance), gain)
+        else:
+            curvature_preview = preview_curvature(compensated, float(preview_distance), gain)
         curvature_deviation = preview_curvature(local_offset, float(preview_distance), gain)
 
         curvature = curvature_deviation + curvature_preview

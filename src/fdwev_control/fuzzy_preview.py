@@ -19,11 +19,19 @@ Inputs (both absolute values, so the controller is symmetric left/right):
   The CC law's steady-state offset on a bend grows with L_eff^2 (G_out < 1 asks for only part of
   the chord curvature), which is why T_p is already short on medium curves.
 
-Output ``T_p`` [s], five triangular terms *very_short* (peak 0.8 s) ... *very_long* (peak 2.4 s).
+Output ``T_p`` [s], five triangular terms *very_short* (peak 0.4 s) ... *very_long* (peak 1.3 s).
 Centroid defuzzification of a Mamdani output lies between the centroids of the outermost terms,
-so with these defaults T_p is always within [0.8, 2.4] s: about 1 s on tight curves (the paper's
-value), down to 0.8 s when a tight curve meets a large deviation, up to 2.4 s on a straight with
-the vehicle on the path (a long preview smooths the steering where nothing needs to happen).
+so with these defaults T_p is always within [0.4, 1.3] s: about 0.6 s on tight curves, down to
+0.4 s when a tight curve meets a large deviation, up to 1.3 s on a straight with the vehicle on
+the path (a longer preview smooths the steering where nothing needs to happen).
+
+Why shorter than the paper's "mostly about 1 s" on tight curves: with the CC law
+(kappa = 2 y_L2 / L_eff^2) the preview asks for the chord's curvature, so the vehicle cuts each
+bend by roughly L_eff^2 * |delta kappa| / 8. Measured on the park scenario in the full graph
+(CC, 30 km/h, max |lateral deviation|): 1.05 m with terms peaking at 0.8-2.4 s (about 1 s on the
+bends), 0.65 m at 0.8-1.6 s, 0.24-0.31 m with these defaults (0.4-1.3 s). At the bends the
+vehicle runs at about 20 km/h, so the preview distance there is about 3.5 m (the floor of
+:class:`fdwev_control.preview.PreviewConfig` is 3 m).
 
 Rules (rows: deviation term; columns: curvature term, straight -> tight)::
 
@@ -81,11 +89,11 @@ class FuzzyPreviewConfig:
     curvature_gentle_1pm: Trapezoid = (0.005, 0.02, 0.02, 0.04)
     curvature_medium_1pm: Trapezoid = (0.02, 0.04, 0.04, 0.07)
     curvature_tight_1pm: Trapezoid = (0.04, 0.07, 0.5, 0.5)
-    preview_very_short_s: Trapezoid = (0.6, 0.8, 0.8, 1.0)
-    preview_short_s: Trapezoid = (0.8, 1.0, 1.0, 1.3)
-    preview_medium_s: Trapezoid = (1.1, 1.5, 1.5, 1.9)
-    preview_long_s: Trapezoid = (1.6, 2.0, 2.0, 2.4)
-    preview_very_long_s: Trapezoid = (2.0, 2.4, 2.4, 2.8)
+    preview_very_short_s: Trapezoid = (0.2, 0.4, 0.4, 0.6)
+    preview_short_s: Trapezoid = (0.4, 0.6, 0.6, 0.8)
+    preview_medium_s: Trapezoid = (0.7, 0.9, 0.9, 1.1)
+    preview_long_s: Trapezoid = (0.9, 1.1, 1.1, 1.3)
+    preview_very_long_s: Trapezoid = (1.1, 1.3, 1.3, 1.5)
     #: One row per deviation term (small, medium, large): the preview term chosen for each
     #: curvature term (straight, gentle, medium, tight), separated by spaces.
     rules: tuple[str, ...] = (

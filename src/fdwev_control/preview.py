@@ -29,7 +29,7 @@ class PreviewConfig:
 
     #: Floor of L_eff: at low speed T_p * V_ref would collapse towards 0 and the CC law
     #: kappa = 2 y_L2 / L_eff^2 would explode; 4 m is about 1.5 wheelbases.
-    min_preview_distance_m: float = 4.0
+    min_preview_distance_m: float = 3.0
     #: The fuzzy input "curvature ahead" is the largest |curvature| over the next
     #: max(curvature_lookahead_time_s * V_ref, min_curvature_lookahead_m) of path, so T_p
     #: shortens before a bend enters the preview distance (2 s is about the longest T_p).

@@ -10,7 +10,10 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+import yaml
 
 from fdwev_tools.launch import DEFAULT_PARAMS_FILE, run_graph, run_name
 from fdwev_tools.metrics import compute_metrics
@@ -19,7 +22,39 @@ from fdwev_tools.run_data import load_run
 
 #: The paper's maximum lateral deviations [m] (section 5 and conclusion): "about" / "within".
 PAPER_MAX_DEVIATION_M = {("cc", 30.0): 0.3, ("cc", 50.0): 0.6, ("mpc", 30.0): 0.3, ("mpc", 50.0): 0.5}
-RUNS = (("cc", 30.0), ("mpc", 30.0), ("cc", 50.0), ("mpc", 50.0))
+@dataclass(frozen=True)
+class DemoRun:
+    """One run of the demo: a controller at a set speed, optionally with tracker overrides."""
+
+    controller: str
+    speed_kmh: float
+    #: Shown in the tables and used in the run's name; "" for the configuration of params.yaml.
+    variant: str = ""
+    tracker_overrides: dict | None = None
+
+    @property
+    def name(self) -> str:
+        label = f"{self.controller}-{self.variant}" if self.variant else self.controller
+        return run_name(label, self.speed_kmh)
+
+
+#: The paper's four runs, then the CC with G_out on all of y_L2 (the paper's letter) for comparison.
+RUNS = (
+    DemoRun("cc", 30.0),
+    DemoRun("mpc", 30.0),
+    DemoRun("cc", 50.0),
+    DemoRun("mpc", 50.0),
+    DemoRun("cc", 30.0, "letter", {"cc.unscaled_path_term": False}),
+    DemoRun("cc", 50.0, "letter", {"cc.unscaled_path_term": False}),
+)
+
+
+def params_with_overrides(base: Path, overrides: dict, out: Path) -> Path:
+    """A copy of a params file with some tracker parameters replaced."""
+    data = yaml.safe_load(base.read_text()) or {}
+    data.setdefault("tracker", {}).setdefault("ros__parameters", {}).update(overrides)
+    out.write_text(yaml.safe_dump(data, sort_keys=True))
+    return out
 
 
 def comparison_markdown(rows: list[dict], scenario: str) -> str:
@@ -35,8 +70,9 @@ def comparison_markdown(rows: list[dict], scenario: str) -> str:
         paper = PAPER_MAX_DEVIATION_M.get((r["controller"], r["speed_kmh"]))
         ours = r["max_abs_lateral_deviation_m"]
         meets = "yes" if paper is not None and ours <= paper and r["reached_goal"] else "no"
+        name = r["controller"].upper() + (f" ({r['variant']})" if r.get("variant") else "")
         lines.append(
-            f"| {r['controller'].upper()} | {r['speed_kmh']:g} | {paper} | {ours:.3f} | "
+            f"| {name} | {r['speed_kmh']:g} | {paper} | {ours:.3f} | "
             f"{r['rms_lateral_deviation_m']:.3f} | {meets} | {r['run_state']} | {r['collisions']} | "
             f"{r['max_abs_lateral_accel_mps2']:.2f} | {r['planned_max_lateral_accel_mps2']:.2f} |"
         )
@@ -59,17 +95,24 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     failures = 0
-    for controller, speed in RUNS:
-        label = f"{controller.upper()} {speed:g} km/h"
+    for demo_run in RUNS:
+        controller, speed = demo_run.controller, demo_run.speed_kmh
+        variant = f" ({demo_run.variant})" if demo_run.variant else ""
+        label = f"{controller.upper()}{variant} {speed:g} km/h"
         print(f"demo: {label}: running")
+        params = args.params
+        if demo_run.tracker_overrides:
+            params = params_with_overrides(
+                args.params, demo_run.tracker_overrides, out / f"{demo_run.name}.base-params.yaml"
+            )
         result = run_graph(
-            args.scenario, controller, speed, out, params_file=args.params,
+            args.scenario, controller, speed, out, params_file=params, name=demo_run.name,
             single_process=args.single_process,
             progress=lambda line, label=label: print(f"\r  {label}: {line}", end="", flush=True),
         )
         print(f"\r  {label}: {result.state} in {result.wall_time_s:.1f} s wall"
               f" (real-time factor {float(result.values.get('real_time_factor', 'nan')):.1f})")
-        bag = out / run_name(controller, speed)
+        bag = out / demo_run.name
         if not bag.exists():
             print(f"demo: {label}: no bag was written ({result.message})", file=sys.stderr)
             failures += 1
@@ -77,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         run = load_run(bag)
         metrics = compute_metrics(run, speed, wall_time_s=result.wall_time_s)
         plot_run(run, metrics, out / f"{bag.name}.png")
-        rows.append(metrics.as_dict())
+        rows.append({**metrics.as_dict(), "variant": demo_run.variant, "run": demo_run.name})
         failures += int(result.exit_code != 0)
     (out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
     (out / "comparison.md").write_text(comparison_markdown(rows, args.scenario))

@@ -216,13 +216,14 @@ class GraphRun:
         realtime: bool = False,
         record: bool = True,
         wall_timeout_s: float | None = None,
+        name: str | None = None,
     ) -> None:
         from rclpy.node import Node
 
         from fdwev_common.node_runtime import make_executor
 
         scen = load_scenario(scenario)  # fail early, naming the file and field
-        self.name = run_name(controller, speed_kmh)
+        self.name = name or run_name(controller, speed_kmh)
         self.out_dir = out_dir
         out_dir.mkdir(parents=True, exist_ok=True)
         self.bag_path = out_dir / self.name if record else None

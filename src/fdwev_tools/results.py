@@ -61,12 +61,16 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
             f"max |a_y| {lat:.2f} m/s^2 vs the planned profile's {planned:.2f} m/s^2"
             + ("" if lat <= planned * 1.1 else " (**above the plan by more than 10 %**)")
         )
-        lines.append(f"- {r['controller'].upper()} {r['speed_kmh']:g} km/h: " + "; ".join(verdict) + ".")
+        variant = f" ({r['variant']})" if r.get("variant") else ""
+        lines.append(
+            f"- {r['controller'].upper()}{variant} {r['speed_kmh']:g} km/h: " + "; ".join(verdict) + "."
+        )
     lines += ["", "## Figures", ""]
     for r in rows:
-        name = run_name(r["controller"], r["speed_kmh"])
+        name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
+        variant = f" ({r['variant']})" if r.get("variant") else ""
         lines += [
-            f"### {r['controller'].upper()} at {r['speed_kmh']:g} km/h",
+            f"### {r['controller'].upper()}{variant} at {r['speed_kmh']:g} km/h",
             "",
             f"![{name}]({figure_dir}/{name}.png)",
             "",
@@ -87,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     figures = args.docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     for r in rows:
-        name = run_name(r["controller"], r["speed_kmh"])
+        name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
         shutil.copyfile(args.demo_dir / f"{name}.png", figures / f"{name}.png")
     (args.docs / "RESULTS.md").write_text(results_page(rows, "figures", args.scenario))
     print(f"results: wrote {args.docs / 'RESULTS.md'} and {len(rows)} figures")
