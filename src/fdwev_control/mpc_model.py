@@ -6,6 +6,14 @@ outputs ``[dy, dphi, y_L2slipcomp, phi_dot]`` come from
 tyre slip angle ``alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x``, exists for the slip-angle
 constraint only. Discretisation is exact for a zero-order-hold input.
 
+Speed: the model is rebuilt and discretised on every tick (twice with delay compensation: at T
+and at the compensation's substep), so the matrix exponential is computed here with numpy
+(:func:`matrix_exponential`, the scaling-and-squaring Pade algorithm scipy also uses) rather
+than ``scipy.linalg.expm``: on the 2-core test machine under load, scipy's call, which goes
+through scipy's own multi-threaded OpenBLAS, stalled for 4-12 ms on about one call in ten
+(``scripts/bench_mpc``), while this one stays at tens of microseconds. Roll-outs use repeated
+doubling of batched products instead of Python loops over steps (:func:`power_columns`).
+
 Output timing: ``z(k+i) = C x(k+i) + D u(k+i-1)`` for i = 1..Np, i.e. the feedthrough uses the
 input held over the interval that ends at sample k+i (the left limit of the held input), so the
 slip angle at k+i is the tyre's slip angle at that instant. The wheel angle is held after the
@@ -18,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from fdwev_common.lateral_model import MIN_MODEL_SPEED_MPS, LinearBicycle
 from fdwev_common.path_geometry import ReferencePath
@@ -53,14 +60,71 @@ def model_speed_mps(vx_mps: float) -> float:
     return max(abs(vx_mps), MIN_MODEL_SPEED_MPS)
 
 
+#: Pade(13) coefficients b_0..b_13 of exp(x) (Higham 2005, "The scaling and squaring method
+#: for the matrix exponential revisited", the algorithm scipy.linalg.expm uses) and the 1-norm
+#: up to which the degree-13 approximant is accurate to double precision without scaling.
+_PADE13 = np.array([
+    64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+    129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+    40840800.0, 960960.0, 16380.0, 182.0, 1.0,
+])
+_PADE13_THETA = 5.371920351148152
+#: Coefficients of [I, A^2, A^4, A^6] in the four sums of the approximant: U = A (A^6 U_i + U_o),
+#: V = A^6 V_i + V_o.
+_PADE13_SUMS = np.array([
+    [_PADE13[1], _PADE13[3], _PADE13[5], _PADE13[7]],     # U_o
+    [0.0, _PADE13[9], _PADE13[11], _PADE13[13]],          # U_i
+    [_PADE13[0], _PADE13[2], _PADE13[4], _PADE13[6]],     # V_o
+    [0.0, _PADE13[8], _PADE13[10], _PADE13[12]],          # V_i
+])
+
+
+def matrix_exponential(matrix: np.ndarray) -> np.ndarray:
+    """exp(matrix) of a small square matrix: degree-13 Pade approximant with scaling and
+    squaring (Higham 2005), i.e. ``scipy.linalg.expm``'s method at its highest degree, in numpy
+    (agrees with scipy to a few ulps; see the module docstring for why not scipy)."""
+    n = matrix.shape[0]
+    norm = float(np.abs(matrix).sum(axis=0).max())
+    squarings = max(0, math.ceil(math.log2(norm / _PADE13_THETA))) if norm > _PADE13_THETA else 0
+    a = matrix * 0.5**squarings if squarings else matrix
+    powers = np.empty((4, n, n))
+    powers[0] = np.eye(n)
+    powers[1] = a @ a
+    powers[2] = powers[1] @ powers[1]
+    powers[3] = powers[1] @ powers[2]
+    u_outer, u_inner, v_outer, v_inner = (_PADE13_SUMS @ powers.reshape(4, n * n)).reshape(4, n, n)
+    u = a @ (powers[3] @ u_inner + u_outer)
+    v = powers[3] @ v_inner + v_outer
+    result = np.linalg.solve(v - u, v + u)
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
 def discretise_zoh(a: np.ndarray, b: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]``."""
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n] = a
-    augmented[:n, n:] = b
-    phi = scipy.linalg.expm(augmented * sample_time_s)
+    augmented[:n, :n] = a * sample_time_s
+    augmented[:n, n:] = b * sample_time_s
+    phi = matrix_exponential(augmented)
     return phi[:n, :n], phi[:n, n:]
+
+
+def power_columns(ad: np.ndarray, columns: np.ndarray, count: int) -> np.ndarray:
+    """``Ad^n columns`` for n = 0..count, shape (count + 1, *columns.shape), by doubling
+    (``out[h:2h] = Ad^h out[0:h]``): about log2(count) batched products instead of count small ones."""
+    out = np.empty((count + 1, *columns.shape))
+    out[0] = columns
+    ad_h = ad
+    have = 1
+    while have <= count:
+        take = min(have, count + 1 - have)
+        out[have:have + take] = ad_h @ out[:take]
+        have += take
+        if have <= count:
+            ad_h = ad_h @ ad_h
+    return out
 
 
 def build_error_model(
@@ -112,19 +176,8 @@ class Predictor:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(free outputs (Np, 5), S (Np, 5, Nc)); ``demand_radps[m]`` is phi_dot_des(k+m)."""
         n_p = self.prediction_horizon
-        # Columns: Ad^n b_steer, Ad^n b_demand, Ad^n x(k) for n = 0..Np, by doubling
-        # (powers[h:2h] = Ad^h powers[0:h]): log2(Np) batched products instead of Np small ones.
-        powers = np.empty((n_p + 1, 4, 3))
-        powers[0, :, 0] = model.b_steer
-        powers[0, :, 1] = model.b_demand
-        powers[0, :, 2] = state
-        ad_h = model.ad
-        have = 1
-        while have <= n_p:
-            count = min(have, n_p + 1 - have)
-            powers[have:have + count] = ad_h @ powers[:count]
-            have += count
-            ad_h = ad_h @ ad_h
+        # Columns: Ad^n b_steer, Ad^n b_demand, Ad^n x(k) for n = 0..Np.
+        powers = power_columns(model.ad, np.column_stack((model.b_steer, model.b_demand, state)), n_p)
         outputs = model.c @ powers  # C Ad^n [b_s, b_d, x], shape (Np+1, 5, 3)
         # Output step response to a unit step of delta_f: C sum_{p<n} Ad^p b_s + d_s, n >= 1.
         step = np.zeros((n_p + 1, 5))
@@ -218,8 +271,9 @@ def predict_state_over_delay(
     arc = arc_length_m + speed * mid_times
     curvature = np.interp(arc, path.s, path.curvature)
     curvature[arc > path.length_m] = 0.0
-    inputs = np.column_stack((steer, curvature * speed))
-    x = np.asarray(state, dtype=float).copy()
-    for u in inputs:
-        x = ad @ x + bd @ u
+    # x(N) = Ad^N x(0) + sum_j Ad^(N-1-j) Bd u_j, as one batched product over the substeps.
+    forced = bd[:, 0] * steer[:, None] + bd[:, 1] * (curvature * speed)[:, None]  # Bd u_j, (N, 4)
+    powers = power_columns(ad, np.column_stack((np.asarray(state, dtype=float), forced[::-1].T)), steps)
+    # powers[n] = Ad^n [x(0), Bd u_(N-1), .., Bd u_0]: take Ad^N x(0) and Ad^n Bd u_(N-1-n), n < N.
+    x = powers[steps, :, 0] + np.einsum("nin->i", powers[:steps, :, 1:])
     return x, float(arc_length_m + speed * duration_s)
