@@ -7,12 +7,13 @@ tyre slip angle ``alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x``, exists for 
 constraint only. Discretisation is exact for a zero-order-hold input.
 
 Speed: the model is rebuilt and discretised on every tick (twice with delay compensation: at T
-and at the compensation's substep), so the matrix exponential is computed here with numpy
-(:func:`matrix_exponential`, the scaling-and-squaring Pade algorithm scipy also uses) rather
-than ``scipy.linalg.expm``: on the 2-core test machine under load, scipy's call, which goes
-through scipy's own multi-threaded OpenBLAS, stalled for 4-12 ms on about one call in ten
-(``scripts/bench_mpc``), while this one stays at tens of microseconds. Roll-outs use repeated
-doubling of batched products instead of Python loops over steps (:func:`power_columns`).
+and at the compensation's substep), so the matrix exponential is computed here
+(:func:`matrix_exponential`: the scaling-and-squaring Pade algorithm scipy also uses, compiled
+with numba as plain loops) rather than by ``scipy.linalg.expm``: on the 2-core test machine
+under load, scipy's call, which goes through scipy's own multi-threaded OpenBLAS, stalled for
+4-12 ms on about one call in ten, and even unloaded it takes ~12 us against ~2 us here.
+Roll-outs use repeated doubling of batched products instead of Python loops over steps
+(:func:`power_columns`).
 
 Output timing: ``z(k+i) = C x(k+i) + D u(k+i-1)`` for i = 1..Np, i.e. the feedthrough uses the
 input held over the interval that ends at sample k+i (the left limit of the held input), so the
@@ -26,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from fdwev_common.lateral_model import MIN_MODEL_SPEED_MPS, LinearBicycle
 from fdwev_common.path_geometry import ReferencePath
@@ -69,35 +71,86 @@ _PADE13 = np.array([
     40840800.0, 960960.0, 16380.0, 182.0, 1.0,
 ])
 _PADE13_THETA = 5.371920351148152
-#: Coefficients of [I, A^2, A^4, A^6] in the four sums of the approximant: U = A (A^6 U_i + U_o),
-#: V = A^6 V_i + V_o.
-_PADE13_SUMS = np.array([
-    [_PADE13[1], _PADE13[3], _PADE13[5], _PADE13[7]],     # U_o
-    [0.0, _PADE13[9], _PADE13[11], _PADE13[13]],          # U_i
-    [_PADE13[0], _PADE13[2], _PADE13[4], _PADE13[6]],     # V_o
-    [0.0, _PADE13[8], _PADE13[10], _PADE13[12]],          # V_i
-])
 
 
+@njit(cache=True)
+def _matmul(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x @ y for small square matrices (loops: no BLAS call, no threads)."""
+    n = x.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            xik = x[i, k]
+            if xik != 0.0:
+                for j in range(n):
+                    out[i, j] += xik * y[k, j]
+    return out
+
+
+@njit(cache=True)
+def _solve(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """lhs^-1 rhs by Gaussian elimination with partial pivoting (small square matrices)."""
+    n = lhs.shape[0]
+    a = lhs.copy()
+    x = rhs.copy()
+    for col in range(n):
+        pivot = col
+        for row in range(col + 1, n):
+            if abs(a[row, col]) > abs(a[pivot, col]):
+                pivot = row
+        if pivot != col:
+            for j in range(n):
+                a[col, j], a[pivot, j] = a[pivot, j], a[col, j]
+                x[col, j], x[pivot, j] = x[pivot, j], x[col, j]
+        for row in range(col + 1, n):
+            factor = a[row, col] / a[col, col]
+            if factor != 0.0:
+                for j in range(col, n):
+                    a[row, j] -= factor * a[col, j]
+                for j in range(n):
+                    x[row, j] -= factor * x[col, j]
+    for col in range(n - 1, -1, -1):
+        for j in range(n):
+            x[col, j] /= a[col, col]
+        for row in range(col):
+            factor = a[row, col]
+            if factor != 0.0:
+                for j in range(n):
+                    x[row, j] -= factor * x[col, j]
+    return x
+
+
+@njit(cache=True)
 def matrix_exponential(matrix: np.ndarray) -> np.ndarray:
     """exp(matrix) of a small square matrix: degree-13 Pade approximant with scaling and
-    squaring (Higham 2005), i.e. ``scipy.linalg.expm``'s method at its highest degree, in numpy
+    squaring (Higham 2005), i.e. ``scipy.linalg.expm``'s method at its highest degree, compiled
     (agrees with scipy to a few ulps; see the module docstring for why not scipy)."""
     n = matrix.shape[0]
-    norm = float(np.abs(matrix).sum(axis=0).max())
-    squarings = max(0, math.ceil(math.log2(norm / _PADE13_THETA))) if norm > _PADE13_THETA else 0
-    a = matrix * 0.5**squarings if squarings else matrix
-    powers = np.empty((4, n, n))
-    powers[0] = np.eye(n)
-    powers[1] = a @ a
-    powers[2] = powers[1] @ powers[1]
-    powers[3] = powers[1] @ powers[2]
-    u_outer, u_inner, v_outer, v_inner = (_PADE13_SUMS @ powers.reshape(4, n * n)).reshape(4, n, n)
-    u = a @ (powers[3] @ u_inner + u_outer)
-    v = powers[3] @ v_inner + v_outer
-    result = np.linalg.solve(v - u, v + u)
+    norm = 0.0
+    for j in range(n):
+        column = 0.0
+        for i in range(n):
+            column += abs(matrix[i, j])
+        norm = max(norm, column)
+    squarings = 0
+    if norm > _PADE13_THETA:
+        squarings = math.ceil(math.log2(norm / _PADE13_THETA))
+    a = matrix * 0.5**squarings
+    a2 = _matmul(a, a)
+    a4 = _matmul(a2, a2)
+    a6 = _matmul(a2, a4)
+    b = _PADE13
+    u_inner = b[13] * a6 + b[11] * a4 + b[9] * a2
+    v_inner = b[12] * a6 + b[10] * a4 + b[8] * a2
+    u_outer = _matmul(a6, u_inner) + b[7] * a6 + b[5] * a4 + b[3] * a2
+    v = _matmul(a6, v_inner) + b[6] * a6 + b[4] * a4 + b[2] * a2
+    for i in range(n):
+        u_outer[i, i] += b[1]
+        v[i, i] += b[0]
+    u = _matmul(a, u_outer)
+    result = _solve(v - u, v + u)
     for _ in range(squarings):
-        result = result @ result
+        result = _matmul(result, result)
     return result
 
 

@@ -187,6 +187,8 @@ class CondensedQpBuilder:
         self.config = config
         n_p, n_c = config.prediction_horizon, config.control_horizon
         self.predictor = Predictor(n_p, n_c)
+        # Compiles (or loads from numba's cache) the ZOH kernel now rather than on the first tick.
+        build_error_model(bicycle, 10.0, 0.0, config.sample_time_s)
         self.groups = constraint_layout(n_p, n_c)
         rows = self.groups["front_slip_angle"].stop
         self._q_diag = np.tile(config.output_weights, n_p)
