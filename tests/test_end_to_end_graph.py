@@ -1,5 +1,6 @@
-"""The full multi-process graph on the short scenario: goal, no collision, deviation bound,
-a live controller swap, determinism, and a bag that matches what the graph published."""
+"""The full multi-process graph: goal, no collision and the paper's deviation bound on the park;
+on the short scenario a live controller swap, determinism, and a bag that matches what the graph
+published."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from fdwev_tools.launch import GraphRun, run_graph, run_name
 from fdwev_tools.metrics import compute_metrics
 from fdwev_tools.run_data import load_run
 
+#: The park of the demo for the accuracy check, the short scenario for the graph's mechanics.
+PARK = "park"
 SCENARIO = "short"
 #: The paper's bound at 30 km/h for both controllers.
 DEVIATION_BOUND_M = 0.3
@@ -27,7 +30,7 @@ WALL_CLOCK_KEYS = {"wall_time_s", "real_time_factor", "controller_tick_p50_ms", 
 def test_graph_reaches_the_goal_without_collision_within_the_deviation_bound(
     controller: str, tmp_path: Path
 ) -> None:
-    result = run_graph(SCENARIO, controller, 30.0, tmp_path)
+    result = run_graph(PARK, controller, 30.0, tmp_path)
     assert result.exit_code == 0, result.message
     metrics = compute_metrics(load_run(tmp_path / run_name(controller, 30.0)), 30.0)
     assert metrics.reached_goal

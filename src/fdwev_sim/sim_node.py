@@ -169,7 +169,9 @@ class SimNode(Node):
     def _on_check_timer(self) -> None:
         now = time.monotonic()
         if not self._started:
-            if self.count_subscribers("/vehicle/odom") >= self._params["min_odometry_subscribers"]:
+            # Matched readers, not graph entries: a reader known to discovery may not be matched
+            # yet, and would miss the first sample.
+            if self._odom_pub.get_subscription_count() >= self._params["min_odometry_subscribers"]:
                 self._started = True
                 self._publish_step(now)
             return

@@ -35,6 +35,8 @@ DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
 SIM_STATUS_NAME = "fdwev_sim: run"
 FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1}
 STOP_GRACE_S = 1.5
+#: After a normal end, how long the recorder may take to write and close its bag [s].
+RECORDER_CLOSE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -150,12 +152,16 @@ class Supervisor:
                 return name, code
         return None
 
-    def stop_all(self) -> None:
-        """Stop every child within about 2 s: the graph first, then the recorder, so that it
-        still takes the graph's last messages (the final run state among them)."""
+    def stop_all(self, recorder_grace_s: float = STOP_GRACE_S) -> None:
+        """Stop every child: the graph first (within 0.9 s), then the recorder, so that it still
+        takes the graph's last messages (the final run state among them) and closes its bag.
+
+        ``recorder_grace_s`` bounds the whole stop: the 1.5 s default keeps Ctrl-C within 2 s;
+        after a normal end the recorder is given longer to write what it holds.
+        """
         graph = [proc for name, proc in self.children if name != "recorder"]
         recorder = [proc for name, proc in self.children if name == "recorder"]
-        deadline = time.monotonic() + STOP_GRACE_S
+        deadline = time.monotonic() + max(recorder_grace_s, STOP_GRACE_S)
         self._interrupt_and_wait(graph, time.monotonic() + 0.6 * STOP_GRACE_S)
         self._interrupt_and_wait(recorder, deadline)
         for proc in graph + recorder:
@@ -238,7 +244,9 @@ class GraphRun:
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
         self.context = _init_rclpy(self.params_path)
         self.executor = make_executor(self.context)
-        self.supervisor = Supervisor(out_dir)
+        self.log_dir = out_dir / f"{self.name}.logs"
+        self.log_dir.mkdir(exist_ok=True)
+        self.supervisor = Supervisor(self.log_dir)
         self.node = Node("launch_supervisor", context=self.context)
         self.watcher = RunWatcher(self.node)
         self.executor.add_node(self.node)
@@ -265,7 +273,7 @@ class GraphRun:
             return RunResult(FINAL_STATES[state], state, self.watcher.progress(), elapsed, values)
         if (dead := self.supervisor.dead_child()) is not None:
             child, code = dead
-            log = self.out_dir / f"{child}.log"
+            log = self.log_dir / f"{child}.log"
             message = f"node process '{child}' exited with status {code} (log: {log})"
             return RunResult(3, "child_died", message, elapsed, values)
         if elapsed > self.timeout_s:
@@ -273,13 +281,18 @@ class GraphRun:
             return RunResult(1, "wall_timeout", message, elapsed, values)
         return None
 
-    def stop(self) -> None:
-        """Stop every node and process; safe to call twice."""
-        if self._nodes:  # single process: deliver what is in flight (the final run state)
-            deadline = time.monotonic() + 0.3
+    def stop(self, finished: bool = False) -> None:
+        """Stop every node and process; safe to call twice.
+
+        ``finished``: the run ended normally; the graph is idle, so the recorder first gets a
+        moment to take what is in flight and then up to RECORDER_CLOSE_S to close the bag.
+        Otherwise (Ctrl-C, failure) everything stops within about 2 s.
+        """
+        if finished or self._nodes:
+            deadline = time.monotonic() + (0.5 if finished else 0.3)
             while time.monotonic() < deadline:
                 self.executor.spin_once(timeout_sec=0.02)
-        self.supervisor.stop_all()
+        self.supervisor.stop_all(RECORDER_CLOSE_S if finished else STOP_GRACE_S)
         for node in reversed([self.node, *self._nodes]):
             with contextlib.suppress(Exception):
                 self.executor.remove_node(node)
@@ -304,13 +317,14 @@ def run_graph(
     """Run one scenario to its end and return how it ended (options as for GraphRun)."""
     run = GraphRun(scenario, controller, speed_kmh, out_dir, **options)
     last_print = 0.0
+    result: RunResult | None = None
     try:
         while (result := run.poll()) is None:
             if progress is not None and time.monotonic() - last_print > 1.0:
                 progress(run.watcher.progress())
                 last_print = time.monotonic()
     finally:
-        run.stop()
+        run.stop(finished=result is not None and result.state in FINAL_STATES)
     return result
 
 

@@ -88,6 +88,7 @@ def _speed_from_bag_name(bag: Path) -> float:
 
 METRICS_TABLE_COLUMNS = (
     ("controller", "controller", "{}"),
+    ("variant", "variant", "{}"),
     ("speed_kmh", "speed [km/h]", "{:g}"),
     ("run_state", "result", "{}"),
     ("max_abs_lateral_deviation_m", "max abs dev [m]", "{:.3f}"),

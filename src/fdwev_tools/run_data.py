@@ -125,7 +125,11 @@ def load_run(bag: str | Path) -> RunData:
         )
 
     def cols(rows: list[tuple], n: int) -> list[np.ndarray]:
+        """Columns of the rows, one row per stamp: the sim re-sends a step (same stamp, same
+        content) while it waits for its command, and a bag may hold both copies."""
         arr = np.array(rows, dtype=float).reshape(-1, n)
+        _, first = np.unique(arr[:, 0], return_index=True)
+        arr = arr[np.sort(first)]
         return [arr[:, i] for i in range(n)]
 
     odom_c = cols(odom, 5)

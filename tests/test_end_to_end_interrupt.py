@@ -1,0 +1,50 @@
+"""Ctrl-C during a run: everything stops within about 2 s, no process is left behind, and the
+bag holds the run up to the interruption."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from fdwev_tools.run_data import load_run
+
+
+def _processes_mentioning(text: str) -> list[str]:
+    out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True, check=True).stdout
+    return [line for line in out.splitlines() if text in line and "ps -eo" not in line]
+
+
+def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "fdwev_tools.launch", "--scenario", "park", "--controller", "cc",
+         "--speed-kmh", "30", "--realtime", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
+    )
+    bag = out / "cc_30kmh"
+    try:
+        deadline = time.monotonic() + 60.0
+        # Realtime pacing: wait until at least two one-second splits are closed in the bag.
+        while len(list(bag.glob("*.mcap"))) < 3:
+            assert launcher.poll() is None, launcher.stderr.read().decode()
+            assert time.monotonic() < deadline, "the run did not start recording"
+            time.sleep(0.1)
+        assert len(_processes_mentioning(str(out))) >= 6  # the six nodes run
+        interrupted = time.monotonic()
+        launcher.send_signal(signal.SIGINT)
+        code = launcher.wait(timeout=10.0)
+        stop_s = time.monotonic() - interrupted
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+    print(f"stopped {stop_s:.2f} s after Ctrl-C")
+    assert code == 130
+    assert stop_s < 3.0  # 2 s by design; slack for a loaded 2-core machine
+    assert _processes_mentioning(str(out)) == []
+    run = load_run(bag)
+    assert run.message_counts["/vehicle/odom"] >= 50  # about 1 s of a 0.02 s loop, at least
+    assert run.trajectory is not None
