@@ -9,12 +9,26 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
 from fdwev_tools.run_data import load_run
 
 
 def _processes_mentioning(text: str) -> list[str]:
     out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True, check=True).stdout
     return [line for line in out.splitlines() if text in line and "ps -eo" not in line]
+
+
+def _recorded_odometry(bag: Path) -> int:
+    """Odometry messages in the bag's closed splits (metadata.yaml is rewritten after each)."""
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return 0
+    for topic in info.get("topics_with_message_count") or []:
+        if topic["topic_metadata"]["name"] == "/vehicle/odom":
+            return int(topic["message_count"])
+    return 0
 
 
 def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> None:
@@ -27,8 +41,8 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
     bag = out / "cc_30kmh"
     try:
         deadline = time.monotonic() + 60.0
-        # Realtime pacing: wait until at least two one-second splits are closed in the bag.
-        while len(list(bag.glob("*.mcap"))) < 3:
+        # Realtime pacing: wait until closed splits hold about a second of the running loop.
+        while _recorded_odometry(bag) < 50:
             assert launcher.poll() is None, launcher.stderr.read().decode()
             assert time.monotonic() < deadline, "the run did not start recording"
             time.sleep(0.1)

@@ -175,7 +175,13 @@ class SimNode(Node):
                 self._started = True
                 self._publish_step(now)
             return
-        if self._runner.run_state.finished or self._mode != "lockstep":
+        if self._runner.run_state.finished:
+            return
+        if self._mode != "lockstep":
+            # Realtime: re-send the first sample until the graph answers it (a node that was not
+            # matched yet would otherwise never start the loop); afterwards the clock paces.
+            if not self._got_first_command and now - self._publish_wall > self._params["resend_period_s"]:
+                self._publish_step(now, resend=True)
             return
         if self._got_first_command and now - self._step_wall > self._params["command_timeout_s"]:
             self.get_logger().warning(

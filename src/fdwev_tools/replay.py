@@ -127,14 +127,18 @@ class BagPlayer:
     def play_once(self) -> int:
         """Publish the bag once; returns the number of messages published (without /clock)."""
         published = 0
-        wall_start = time.monotonic()
+        wall_start = 0.0
         first_ns: int | None = None
         last_clock_ns: int | None = None
         with open_bag(self.bag) as reader:
             connections = [c for c in reader.connections if c.topic in self.publishers]
             for conn, log_ns, raw in reader.messages(connections=connections):
                 if first_ns is None:
+                    # The pacing base is the first message, not the call: opening the bag (tens
+                    # of ms, more under load) must not be counted as elapsed log time, which
+                    # would publish the first messages in a burst.
                     first_ns = log_ns
+                    wall_start = time.monotonic()
                 if self.rate > 0.0:
                     _sleep_until(wall_start + (log_ns - first_ns) * 1e-9 / self.rate)
                 if self.clock_publisher is not None and (last_clock_ns is None or log_ns > last_clock_ns):
