@@ -245,11 +245,8 @@ class MpcTracker:
         p = inp.preview
         if duration <= 0.0:
             return state, p.arc_length_m
-        if self._sent:
-            stamps = np.array([t for t, _ in self._sent])
-            angles = np.array([a for _, a in self._sent])
-        else:
-            stamps, angles = np.zeros(1), np.array([self._steer_rad])
+        sent = np.array(self._sent) if self._sent else np.array([(0.0, self._steer_rad)])
+        stamps, angles = sent[:, 0], sent[:, 1]
         # Relative to the measured state's instant, when each command reaches the wheels.
         change_times = stamps - (inp.stamp_s - cfg.sensing_delay_s) + cfg.actuator_delay_s
         return predict_state_over_delay(

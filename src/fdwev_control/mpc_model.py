@@ -324,9 +324,14 @@ def predict_state_over_delay(
     arc = arc_length_m + speed * mid_times
     curvature = np.interp(arc, path.s, path.curvature)
     curvature[arc > path.length_m] = 0.0
-    # x(N) = Ad^N x(0) + sum_j Ad^(N-1-j) Bd u_j, as one batched product over the substeps.
-    forced = bd[:, 0] * steer[:, None] + bd[:, 1] * (curvature * speed)[:, None]  # Bd u_j, (N, 4)
-    powers = power_columns(ad, np.column_stack((np.asarray(state, dtype=float), forced[::-1].T)), steps)
-    # powers[n] = Ad^n [x(0), Bd u_(N-1), .., Bd u_0]: take Ad^N x(0) and Ad^n Bd u_(N-1-n), n < N.
-    x = powers[steps, :, 0] + np.einsum("nin->i", powers[:steps, :, 1:])
+    # x(N) = Ad^N x(0) + sum_n Ad^n Bd u_(N-1-n): the powers applied to [Bd, x(0)], then one
+    # contraction with the inputs in reverse order.
+    columns = np.empty((4, 3))
+    columns[:, :2] = bd
+    columns[:, 2] = state
+    powers = power_columns(ad, columns, steps)
+    inputs = np.empty((steps, 2))
+    inputs[:, 0] = steer[::-1]
+    inputs[:, 1] = (curvature * speed)[::-1]
+    x = powers[steps, :, 2] + np.einsum("nij,nj->i", powers[:steps, :, :2], inputs)
     return x, float(arc_length_m + speed * duration_s)
