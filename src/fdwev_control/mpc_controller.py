@@ -132,6 +132,9 @@ class MpcTracker:
         #: The last tick's QP and solution (None when the tick did not solve), for inspection.
         self.last_qp: CondensedQp | None = None
         self.last_solution: QpSolution | None = None
+        #: The last solved tick's initial error state and arc length (after the delay prediction).
+        self.last_initial_state: np.ndarray | None = None
+        self.last_initial_arc_length_m: float | None = None
         self._steer_rad = 0.0
         self._last_stamp_s: float | None = None
         self._plan: _Plan | None = None
@@ -280,6 +283,7 @@ class MpcTracker:
         # Paper signs: dy = -lateral_deviation_m, dphi = -heading_error_rad (lateral_model docstring).
         state = np.array([-p.lateral_deviation_m, inp.vy_mps, -p.heading_error_rad, inp.yaw_rate_radps])
         state, arc_length_m = self._compensate_delays(state, inp)
+        self.last_initial_state, self.last_initial_arc_length_m = state, arc_length_m
         demand = preview_yaw_rate_demand(
             inp.path, arc_length_m, vx, cfg.sample_time_s, cfg.prediction_horizon
         )
