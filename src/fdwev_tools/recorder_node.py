@@ -33,6 +33,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -67,6 +68,32 @@ GRAPH_TOPICS = [
 #: The lockstep sim starts stepping once /vehicle/odom has all its subscribers; subscribing to it
 #: last in a discovery pass lets the recorder's other subscriptions match before the first step.
 START_GATE_TOPICS = ("/vehicle/odom",)
+
+
+class _BagSection:
+    """Keeps Ctrl-C from interrupting a bag operation half-way.
+
+    rclpy's SIGINT handler shuts the context down (which ends the spin loop, after which the bag
+    is closed) and then chains to Python's handler, whose KeyboardInterrupt lands at whatever
+    bytecode runs: inside a split rotation it left the closing split half-written in its staging
+    folder, with the writer already pointing at no split, so the final close lost that split.
+    Installed before ``rclpy.init`` (so rclpy chains to it), this handler raises only outside a
+    bag operation; inside one, the context shutdown alone ends the loop once the operation is
+    complete. SIGTERM needs nothing: rclpy does not chain it to a Python exception.
+    """
+
+    def __init__(self) -> None:
+        self.active = False
+
+    def install(self) -> None:
+        signal.signal(signal.SIGINT, self._on_sigint)
+
+    def _on_sigint(self, _signum: int, _frame: Any) -> None:
+        if not self.active:
+            raise KeyboardInterrupt
+
+
+_BAG_SECTION = _BagSection()
 
 
 def _check_topic_names(names: Any) -> str | None:
@@ -138,6 +165,15 @@ class RecorderNode(Node):
     def _discover(self) -> None:
         if self._closed:
             return
+        try:
+            self._discover_pass()
+        except _rclpy.RCLError:
+            if self.context.ok():
+                raise
+            # Ctrl-C/SIGTERM shut the context down during the pass (rclpy's signal thread): the
+            # node is stopping and the bag gets closed next; not an error of the run.
+
+    def _discover_pass(self) -> None:
         graph = dict(self.get_topic_names_and_types())
         candidates = [t for t in self._wanted if t in graph]
         if self.params["record_discovered_topics"]:
@@ -221,11 +257,19 @@ class RecorderNode(Node):
 
     def _write(self, conn: Any, data: bytes, log_time_ns: int) -> None:
         if not self._closed:
-            self.writer.write(conn, log_time_ns, data)
+            _BAG_SECTION.active = True
+            try:
+                self.writer.write(conn, log_time_ns, data)
+            finally:
+                _BAG_SECTION.active = False
 
     def _rotate(self) -> None:
         if not self._closed:
-            self.writer.rotate()
+            _BAG_SECTION.active = True
+            try:
+                self.writer.rotate()
+            finally:
+                _BAG_SECTION.active = False
 
     # -- reports --------------------------------------------------------------------------
     def _status(self) -> DiagnosticStatus:
@@ -253,7 +297,11 @@ class RecorderNode(Node):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [self._status()]
-        self._diagnostics.publish(msg)
+        try:
+            self._diagnostics.publish(msg)
+        except _rclpy.RCLError:
+            if self.context.ok():
+                raise  # stopping (see _discover) is the only expected cause
 
     def summary(self) -> str:
         counts = self.writer.topic_counts()
@@ -270,9 +318,14 @@ class RecorderNode(Node):
         if self._closed:
             return
         self._closed = True
+        # The bag first: closing it must not depend on the rclpy teardown below succeeding.
+        _BAG_SECTION.active = True
+        try:
+            self.writer.close()
+        finally:
+            _BAG_SECTION.active = False
         for sub in self._subscribed.values():
             self.destroy_subscription(sub)
-        self.writer.close()
         summary = self.summary()
         if self.context.ok():
             self.get_logger().info(summary)
@@ -292,6 +345,7 @@ def _ignore_signals_while_closing(_node: Node) -> None:
 
 def main(args: list[str] | None = None) -> int:
     """``fdwev-recorder --ros-args -p bag_path:=DIR``; exit 0 after a clean close, 2 on a bad bag path."""
+    _BAG_SECTION.install()  # before rclpy.init (in run_node): rclpy's handler chains to it
     return run_node(
         RecorderNode, args, label="recorder", on_close=_ignore_signals_while_closing,
         more_configuration_errors=(BagError,),
