@@ -84,11 +84,17 @@ def test_late_joiner_gets_the_plan_and_goals_replan_or_fail_cleanly(ros_graph, n
     ros_graph.spin_for(0.3)
     assert len(listener.trajectories) == count and planner.alive()
 
-    # A valid goal: a new trajectory ending there.
-    publisher.publish(_goal(50.0, 24.0))
+    # A reachable goal: a new trajectory ending there. (52, 10) is well clear of every obstacle
+    # and its smoothed path keeps more than the vehicle circle radius from them (about 3.5 m with
+    # the default smoothing), unlike a goal tucked behind the van such as (50, 24).
+    new_goal = (52.0, 10.0)
+    publisher.publish(_goal(*new_goal))
     ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "replanned trajectory")
     replanned = trajectory_from_msg(listener.trajectories[-1])
-    assert math.dist((replanned.x[-1], replanned.y[-1]), (50.0, 24.0)) < 1e-6
+    assert math.dist((replanned.x[-1], replanned.y[-1]), new_goal) < 1e-6
+    assert math.dist((replanned.x[-1], replanned.y[-1]), (first.x[-1], first.y[-1])) > 1.0
+    ros_graph.spin_until(lambda: listener.statuses[-1].level == DiagnosticStatus.OK, 10.0,
+                         "the OK status after the replan")
 
     # A second late joiner sees the replanned path, not the first.
     late = Listener(ros_graph.node("late_probe"))
