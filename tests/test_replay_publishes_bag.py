@@ -103,7 +103,7 @@ def test_rate_zero_publishes_every_message_in_order_with_clock(ros_graph, tmp_pa
 
 def test_rate_paces_by_log_time_and_topics_filter(ros_graph, tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    count = 40  # 0.78 s of log time
+    count = 100  # 1.98 s of log time: 0.99 s of replay at rate 2
     write_bag(bag, count)
     got = listen(ros_graph)
     proc = start_replay([str(bag), "--rate", "2", "--topics", "/test/wheel_cmd", "--no-clock",
@@ -119,8 +119,12 @@ def test_rate_paces_by_log_time_and_topics_filter(ros_graph, tmp_path: Path) -> 
     assert proc.returncode == 0, err
     assert got["clock"] == [] and got["trajectory"] == []  # filtered out
     span_s = (count - 1) * STEP_NS * 1e-9
-    # At rate 2 the messages cannot arrive faster than half the recorded span.
-    assert got["wheel_wall"][-1] - got["wheel_wall"][0] >= 0.9 * span_s / 2.0
+    # At rate 2 the messages cannot arrive faster than half the recorded span. Arrival times are
+    # taken in this (loaded) process: the first one may be late by a scheduling delay or a
+    # late-matched reliable reader, which shortens the measured span; the 25 % margin (0.25 s)
+    # absorbs that, while an unpaced or burst-started replay arrives within a few ms.
+    arrival_span_s = got["wheel_wall"][-1] - got["wheel_wall"][0]
+    assert arrival_span_s >= 0.75 * span_s / 2.0, (arrival_span_s, span_s)
 
 
 def test_unknown_topic_names_the_bags_topics(tmp_path: Path) -> None:
