@@ -57,7 +57,14 @@ def run_node(
         # spin_once in a loop, not spin(): EventsExecutor.spin() of rclpy 7.1.6 never dispatches
         # (seen here: no timer fired and SIGINT did not end it); spin_once does both.
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.25)
+            try:
+                executor.spin_once(timeout_sec=0.25)
+            except Exception:
+                # A callback's rclpy call can fail while Ctrl-C/SIGTERM shuts the context down;
+                # that is a normal stop. Any other error is the node's own and is raised.
+                if rclpy.ok():
+                    raise
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (*CONFIGURATION_ERRORS, *more_configuration_errors) as exc:
