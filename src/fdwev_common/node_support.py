@@ -94,3 +94,28 @@ def diagnostic(
     array.header.stamp = stamp
     array.status = [status]
     return array
+
+
+class InputFaultReporter:
+    """A node's input health on /diagnostics: ERROR on every bad sample (logged at most once a
+    second), one OK when good input returns, nothing while all is well."""
+
+    def __init__(self, node: Any, publisher: Any, name: str, consequence: str) -> None:
+        self._node = node
+        self._publisher = publisher
+        self._name = name
+        #: What the bad input costs, e.g. "no command".
+        self._consequence = consequence
+        self.fault: str | None = None
+
+    def report(self, stamp: Any, fault: str | None, values: dict[str, str] | None = None) -> None:
+        if fault is None and self.fault is None:
+            return
+        self.fault = fault
+        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK
+        text = f"{self._consequence}: {fault}" if fault else "input good again"
+        if fault:
+            self._node.get_logger().error(text, throttle_duration_sec=1.0)
+        self._publisher.publish(
+            diagnostic(stamp, self._name, self._node.get_name(), level, text, values or {})
+        )

@@ -20,14 +20,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from fdwev_common.node_params import ParameterSet
 from fdwev_common.node_runtime import run_node
-from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
+from fdwev_common.node_support import (
+    InputFaultReporter,
+    config_from_values,
+    config_specs,
+    planar_odometry,
+)
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_control import fuzzy_preview, preview
@@ -80,7 +85,7 @@ class PreviewNode(Node):
         self._hint: float | None = None
         self._answered_ns: int | None = None
         self._last_msg: PreviewState | None = None
-        self._fault: str | None = None
+        self._faults = InputFaultReporter(self, self._diag_pub, DIAGNOSTIC_NAME, "no preview")
 
     def _on_parameters(self, changes: dict[str, Any]) -> str | None:
         try:
@@ -120,15 +125,7 @@ class PreviewNode(Node):
         self._report(msg, None)
 
     def _report(self, msg: Odometry, fault: str | None) -> None:
-        """ERROR on every bad sample, one OK when good input returns."""
-        if fault is None and self._fault is None:
-            return
-        self._fault = fault
-        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK
-        text = f"no preview: {fault}" if fault else "input good again"
-        if fault:
-            self.get_logger().error(text, throttle_duration_sec=1.0)
-        self._diag_pub.publish(diagnostic(msg.header.stamp, DIAGNOSTIC_NAME, NODE_NAME, level, text, {}))
+        self._faults.report(msg.header.stamp, fault)
 
 
 def main(args: list[str] | None = None) -> None:

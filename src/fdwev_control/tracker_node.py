@@ -34,14 +34,19 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
-from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
+from fdwev_common.node_support import (
+    InputFaultReporter,
+    config_from_values,
+    config_specs,
+    planar_odometry,
+)
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
@@ -154,7 +159,7 @@ class TrackerNode(Node):
         self._last_angle = 0.0
         self._last_cmd_ns: int | None = None
         self._last_msgs: tuple[SteeringCommand, ControllerStatus] | None = None
-        self._fault: str | None = None
+        self._faults = InputFaultReporter(self, self._diag_pub, DIAGNOSTIC_NAME, "no command")
 
     @property
     def controller_name(self) -> str:
@@ -223,7 +228,7 @@ class TrackerNode(Node):
         except ValueError as exc:
             self._report(odom_msg, str(exc))
             return
-        if self._fault is not None:
+        if self._faults.fault is not None:
             self._controller.reset(self._last_angle)  # recovery: continue from the last command
         start = time.perf_counter()
         out = self._controller.step(inp)
@@ -305,18 +310,8 @@ class TrackerNode(Node):
         return float(angle), limits
 
     def _report(self, odom_msg: Odometry, fault: str | None) -> None:
-        """ERROR on every bad sample, one OK when good input returns."""
-        if fault is None and self._fault is None:
-            return
-        self._fault = fault
-        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK
-        text = f"no command: {fault}" if fault else "input good again"
-        if fault:
-            self.get_logger().error(text, throttle_duration_sec=1.0)
         values = {"controller": self._controller_name, "stamp_ns": str(stamp_to_ns(odom_msg.header.stamp))}
-        self._diag_pub.publish(
-            diagnostic(odom_msg.header.stamp, DIAGNOSTIC_NAME, NODE_NAME, level, text, values)
-        )
+        self._faults.report(odom_msg.header.stamp, fault, values)
 
 
 def _trim(buffer: dict[int, Any]) -> None:
