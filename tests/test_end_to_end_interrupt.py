@@ -52,9 +52,13 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
         code = launcher.wait(timeout=10.0)
         stop_s = time.monotonic() - interrupted
     finally:
-        if launcher.poll() is None:
-            launcher.kill()
-            launcher.wait()
+        if launcher.poll() is None:  # the test failed before its Ctrl-C: stop the run anyway
+            launcher.send_signal(signal.SIGINT)
+            try:
+                launcher.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                launcher.kill()  # its nodes follow (they die with their parent)
+                launcher.wait()
     print(f"stopped {stop_s:.2f} s after Ctrl-C")
     assert code == 130
     assert stop_s < 3.0  # 2 s by design; slack for a loaded 2-core machine
@@ -62,3 +66,21 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
     run = load_run(bag)
     assert run.message_counts["/vehicle/odom"] >= 50  # about 1 s of a 0.02 s loop, at least
     assert run.trajectory is not None
+
+
+def test_a_killed_launcher_leaves_no_node_behind(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "fdwev_tools.launch", "--scenario", "short", "--realtime", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+    )
+    deadline = time.monotonic() + 60.0
+    while len(_processes_mentioning(str(out))) < 6:
+        assert launcher.poll() is None and time.monotonic() < deadline, "the nodes did not start"
+        time.sleep(0.1)
+    launcher.kill()
+    launcher.wait()
+    deadline = time.monotonic() + 10.0
+    while _processes_mentioning(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_mentioning(str(out)) == []

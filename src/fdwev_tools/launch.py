@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import importlib
 import os
 import signal
@@ -35,6 +36,7 @@ DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
 SIM_STATUS_NAME = "fdwev_sim: run"
 FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1}
 STOP_GRACE_S = 1.5
+PR_SET_PDEATHSIG = 1
 #: After a normal end, how long the recorder may take to write and close its bag [s].
 RECORDER_CLOSE_S = 10.0
 
@@ -126,6 +128,14 @@ class RunWatcher:
         )
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies, even by SIGKILL (Linux), so
+    a killed launcher leaves no node behind."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 class Supervisor:
     """Child processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace)."""
 
@@ -140,7 +150,8 @@ class Supervisor:
             "-r", f"__node:={spec.name}", "--params-file", str(params_file),
         ]
         proc = subprocess.Popen(
-            cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+            cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+            preexec_fn=_die_with_parent,
         )
         log.close()
         self.children.append((spec.name, proc))
