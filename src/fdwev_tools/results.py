@@ -65,6 +65,33 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         lines.append(
             f"- {r['controller'].upper()}{variant} {r['speed_kmh']:g} km/h: " + "; ".join(verdict) + "."
         )
+    lines += [
+        "",
+        "## Why, where a target is missed",
+        "",
+        "- Lateral acceleration above the planned profile: the profile caps lambda_d^2 mu g "
+        "(0.65^2 x 0.85 g = 3.52 m/s^2) from the reference path's own curvature. The vehicle yaws "
+        "faster than the path asks where the path's curvature changes fastest (the exit of the "
+        "right-hand bend, s of about 90 m) and its side-slip builds up there; both add to the "
+        "measured a_y. It stays far within the tyres' mu g = 8.3 m/s^2.",
+        "- CC (letter): with G_out < 1 applied to all of y_L2, the path's own bend ahead is scaled "
+        "down too and the vehicle settles outside the bend until the feedback makes up the rest; "
+        "the default CC applies G_out to the feedback part only (`cc.unscaled_path_term`, see "
+        "`src/fdwev_control/cc_controller.py`).",
+        "",
+        "## Speed of the graph",
+        "",
+        "| run | sim time [s] | wall time [s] | real-time factor (lockstep, multi-process) |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
+        wall = r.get("wall_time_s")
+        rtf = r.get("real_time_factor")
+        lines.append(
+            f"| {name} | {r['sim_time_s']:.1f} | {'-' if wall is None else f'{wall:.1f}'} | "
+            f"{'-' if rtf is None else f'{rtf:.1f}'} |"
+        )
     lines += ["", "## Figures", ""]
     for r in rows:
         name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
