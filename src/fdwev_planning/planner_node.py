@@ -31,12 +31,12 @@ from fdwev_msgs.msg import Obstacle, ObstacleArray, ReferenceTrajectory
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
 from fdwev_common.node_support import config_from_values, config_specs, diagnostic
+from fdwev_common.qos import LATCHED_QOS
 from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_msgs_py.conversions import trajectory_to_msg
@@ -120,13 +120,6 @@ def planner_config_from(values: dict[str, Any]) -> PlannerConfig:
     return config
 
 
-def _latched_qos() -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
-
-
 def _quaternion_z_w(yaw: float) -> tuple[float, float]:
     return math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
@@ -147,7 +140,7 @@ class PlannerNode(Node):
         self._plans = 0
         self._failures = 0
 
-        latched = _latched_qos()
+        latched = LATCHED_QOS
         self._path_pub = self.create_publisher(Path, "/planning/path", latched)
         self._trajectory_pub = self.create_publisher(ReferenceTrajectory, "/planning/trajectory", latched)
         self._obstacles_pub = self.create_publisher(ObstacleArray, "/planning/obstacles", latched)
