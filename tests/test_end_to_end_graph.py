@@ -51,20 +51,39 @@ def test_two_lockstep_runs_give_identical_metrics(tmp_path: Path) -> None:
     assert metrics[0] == metrics[1]
 
 
+def _distinct_stamps(bag: Path, topics: tuple[str, ...]) -> dict[str, int]:
+    """Distinct header stamps per topic: the sim re-sends a step (same stamp) until it is
+    answered, so raw message counts include repeats."""
+    from rosbags.rosbag2 import Reader
+
+    from fdwev_msgs_py.bag_types import fdwev_typestore
+
+    store = fdwev_typestore()
+    stamps: dict[str, set[tuple[int, int]]] = {t: set() for t in topics}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in stamps]
+        for conn, _t, raw in reader.messages(connections=conns):
+            header = store.deserialize_cdr(raw, conn.msgtype).header
+            stamps[conn.topic].add((header.stamp.sec, header.stamp.nanosec))
+    return {t: len(v) for t, v in stamps.items()}
+
+
 def test_bag_holds_every_step_of_the_graph_with_its_custom_types(tmp_path: Path) -> None:
     result = run_graph(SCENARIO, "cc", 30.0, tmp_path)
     assert result.exit_code == 0, result.message
-    run = load_run(tmp_path / run_name("cc", 30.0))
-    counts = run.message_counts
-    steps = counts["/vehicle/odom"]
-    assert steps > 100
+    bag = tmp_path / run_name("cc", 30.0)
+    run = load_run(bag)
+    lockstep = ("/vehicle/odom", "/vehicle/imu", "/vehicle/wheel_states", "/control/preview",
+                "/control/steering_cmd", "/control/status", "/chassis/wheel_cmd")
+    steps = _distinct_stamps(bag, lockstep)
+    assert steps["/vehicle/odom"] > 100
     # Lockstep: one preview, one command and one wheel command per odometry sample; the last
     # sample may be cut by the stop.
-    for topic in ("/control/preview", "/control/steering_cmd", "/chassis/wheel_cmd", "/vehicle/imu",
-                  "/vehicle/wheel_states", "/control/status"):
-        assert steps - 1 <= counts[topic] <= steps, (topic, counts[topic], steps)
+    for topic in lockstep:
+        assert steps["/vehicle/odom"] - 1 <= steps[topic] <= steps["/vehicle/odom"], (topic, steps)
+    counts = run.message_counts
     assert counts["/planning/trajectory"] >= 1
-    assert counts["/clock"] >= steps - 1
+    assert counts["/clock"] >= steps["/vehicle/odom"] - 1
     assert run.trajectory is not None and len(run.trajectory) > 10
     assert len(run.obstacles) >= 2
 
