@@ -28,8 +28,9 @@ the path (a longer preview smooths the steering where nothing needs to happen).
 Why shorter than the paper's "mostly about 1 s" on tight curves: with the CC law
 (kappa = 2 y_L2 / L_eff^2) the preview asks for the chord's curvature, so the vehicle cuts each
 bend by roughly L_eff^2 * |delta kappa| / 8. Measured on the park scenario in the full graph
-(CC, 30 km/h, max |lateral deviation|): 1.05 m with terms peaking at 0.8-2.4 s (about 1 s on the
-bends), 0.65 m at 0.8-1.6 s, 0.24-0.31 m with these defaults (0.4-1.3 s). At the bends the
+(CC, 30 km/h, max |lateral deviation|, G_out on the feedback only): 1.10 m with terms peaking at
+0.8-2.4 s (about 1 s on the bends), 0.65 m at 0.8-1.6 s, 0.24 m with these defaults
+(0.4-1.3 s); with the paper's literal G_out rule 1.05 m and 0.31 m. At the bends the
 vehicle runs at about 20 km/h, so the preview distance there is about 3.5 m (the floor of
 :class:`fdwev_control.preview.PreviewConfig` is 3 m).
 
