@@ -21,14 +21,18 @@ T = TypeVar("T")
 
 
 def config_specs(
-    config_cls: type, docs: dict[str, tuple[str, float | None, float | None]], prefix: str = ""
+    config_cls: type,
+    docs: dict[str, tuple[str, float | None, float | None]],
+    prefix: str = "",
+    *,
+    read_only: bool = False,
 ) -> list[ParamSpec]:
     """One ParamSpec per PARAM_DOCS row, named ``<prefix>.<field>`` (or ``<field>``); tuple
     defaults become lists (ROS array parameters)."""
     specs = []
     for field, (text, low, high) in docs.items():
         name = f"{prefix}.{field}" if prefix else field
-        spec = spec_from_field(config_cls, field, text, low, high, name=name)
+        spec = spec_from_field(config_cls, field, text, low, high, name=name, read_only=read_only)
         if isinstance(spec.default, tuple):
             spec = dataclasses.replace(spec, default=list(spec.default))
         specs.append(spec)

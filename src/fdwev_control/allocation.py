@@ -65,6 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common.config_docs import check_within_docs
 from fdwev_common.lateral_model import LinearBicycle
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams
 
@@ -127,12 +128,7 @@ class ChassisConfig:
             raise ValueError(
                 f"steering_mode must be one of {list(STEERING_MODES)}, got {self.steering_mode!r}"
             )
-        for name, (_text, low, high) in PARAM_DOCS.items():
-            value = getattr(self, name)
-            if isinstance(value, (bool, str)):
-                continue
-            if not math.isfinite(value) or not low <= value <= high:
-                raise ValueError(f"{name} must be within [{low}, {high}], got {value}")
+        check_within_docs(self, PARAM_DOCS, "ChassisConfig")
         if self.four_wheel_ratio_min > self.four_wheel_ratio_max:
             raise ValueError("four_wheel_ratio_min must not exceed four_wheel_ratio_max")
         return self

@@ -74,6 +74,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common.config_docs import check_within_docs
 from fdwev_common.lateral_model import LinearBicycle
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams
 from fdwev_control.tracking import TrackingInput, TrackingOutput
@@ -114,12 +115,7 @@ class CcConfig:
     def __post_init__(self) -> None:
         if self.delay_block not in DELAY_BLOCKS:
             raise ValueError(f"CcConfig.delay_block must be one of {DELAY_BLOCKS}, got {self.delay_block!r}")
-        for name, (_, lo, hi) in PARAM_DOCS.items():
-            value = getattr(self, name)
-            if isinstance(value, str):
-                continue
-            if not math.isfinite(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
-                raise ValueError(f"CcConfig.{name} must be finite and within [{lo}, {hi}], got {value}")
+        check_within_docs(self, PARAM_DOCS, "CcConfig")
 
 
 DELAY_BLOCKS = ("transport", "advance")

@@ -19,7 +19,6 @@ diagnostic. No command is published before the first valid SteeringCommand (star
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -30,6 +29,7 @@ from rclpy.node import Node
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
 from fdwev_common.node_runtime import run_node
+from fdwev_common.node_support import config_from_values, config_specs
 from fdwev_common.qos import STREAM_QOS
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_control.allocation import (
@@ -68,16 +68,12 @@ def parameter_specs() -> list[ParamSpec]:
             "direct yaw moment from the yaw-rate error (differential torque)",
         ),
     ]
-    specs += [
-        spec_from_field(ChassisConfig, name, text, low, high)
-        for name, (text, low, high) in PARAM_DOCS.items()
-    ]
+    specs += config_specs(ChassisConfig, PARAM_DOCS)
     return specs
 
 
 def config_from(values: dict[str, Any]) -> ChassisConfig:
-    fields = {f.name for f in dataclasses.fields(ChassisConfig)}
-    return ChassisConfig(**{k: v for k, v in values.items() if k in fields}).validated()
+    return config_from_values(ChassisConfig, values).validated()
 
 
 class ChassisNode(Node):

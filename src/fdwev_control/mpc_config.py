@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common.config_docs import check_within_docs
 from fdwev_common.lateral_model import MIN_MODEL_SPEED_MPS
 from fdwev_common.vehicle_params import GRAVITY_MPS2
 
@@ -61,14 +62,7 @@ class MpcConfig:
     solver_eps_rel: float = 1.0e-6
 
     def __post_init__(self) -> None:
-        for name, (_, lo, hi) in PARAM_DOCS.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"MpcConfig.{name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"MpcConfig.{name} must be finite, got {value}")
-            if (lo is not None and value < lo) or (hi is not None and value > hi):
-                raise ValueError(f"MpcConfig.{name} must be within [{lo}, {hi}], got {value}")
+        check_within_docs(self, PARAM_DOCS, "MpcConfig")
         for name in ("prediction_horizon", "control_horizon", "solver_max_iterations"):
             if not isinstance(getattr(self, name), int):
                 raise ValueError(f"MpcConfig.{name} must be an integer, got {getattr(self, name)!r}")

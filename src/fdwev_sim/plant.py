@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from fdwev_common.config_docs import check_within_docs
 from fdwev_common.scenario import Pose2D
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams, tyre_cornering_stiffness_npr
 from fdwev_sim.tyre import combined_slip_forces, pack_tyre_coefficients, peak_force
@@ -290,10 +291,7 @@ def effective_slip_speed_floors(vehicle: VehicleParams, config: PlantConfig) -> 
 
 
 def _check_config(config: PlantConfig) -> None:
-    for name, (_desc, lo, hi) in PARAM_DOCS.items():
-        value = getattr(config, name)
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"PlantConfig.{name} must be within [{lo}, {hi}], got {value}")
+    check_within_docs(config, PARAM_DOCS, "PlantConfig")
     if not (math.isfinite(config.road_adhesion_mu) and 0.0 < config.road_adhesion_mu <= 1.5):
         raise ValueError(
             f"PlantConfig.road_adhesion_mu must be within (0, 1.5], got {config.road_adhesion_mu}"

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common.config_docs import check_within_docs
 from fdwev_sim.plant import N_STATES, N_WHEELS, OMEGA, STEER, VX, VY, YAW, YAW_RATE, VehiclePlant, X, Y
 
 
@@ -106,10 +107,7 @@ class SensorModel:
     def __init__(self, plant: VehiclePlant, delay_s: float, noise: SensorNoiseConfig | None = None) -> None:
         self.plant = plant
         self.noise = noise or SensorNoiseConfig()
-        for name, (_desc, lo, hi) in NOISE_PARAM_DOCS.items():
-            value = getattr(self.noise, name)
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"SensorNoiseConfig.{name} must be within [{lo}, {hi}], got {value}")
+        check_within_docs(self.noise, NOISE_PARAM_DOCS, "SensorNoiseConfig")
         self.delay = StateDelayLine(delay_steps(delay_s, plant.dt_s), plant.state)
         self._rng = np.random.default_rng(self.noise.seed)
         n = self.noise

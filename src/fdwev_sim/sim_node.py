@@ -23,6 +23,7 @@ All the physics, the sensing delay, collision checks and the run state are in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -37,6 +38,7 @@ from sensor_msgs.msg import Imu
 
 from fdwev_common.node_params import ParameterSet, ParamSpec, spec_from_field
 from fdwev_common.node_runtime import run_node
+from fdwev_common.node_support import config_from_values, config_specs
 from fdwev_common.qos import STREAM_QOS
 from fdwev_common.scenario import load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
@@ -89,21 +91,15 @@ def parameter_specs() -> list[ParamSpec]:
                   "no noise is simulated", 1e-9, 10.0, read_only=True),
         ParamSpec("noise_seed", 0, "seed of the measurement noise", 0, 2**31 - 1, read_only=True),
     ]
-    specs += [
-        spec_from_field(PlantConfig, name, text, low, high, read_only=True)
-        for name, (text, low, high) in PLANT_PARAM_DOCS.items()
-    ]
-    specs += [
-        spec_from_field(SensorNoiseConfig, name, text, low, high, name=f"noise.{name}", read_only=True)
-        for name, (text, low, high) in NOISE_PARAM_DOCS.items()
-    ]
+    specs += config_specs(PlantConfig, PLANT_PARAM_DOCS, read_only=True)
+    specs += config_specs(SensorNoiseConfig, NOISE_PARAM_DOCS, "noise", read_only=True)
     return specs
 
 
 def sim_config_from(values: dict[str, Any]) -> SimConfig:
-    plant = PlantConfig(**{name: float(values[name]) for name in PLANT_PARAM_DOCS})
-    noise = SensorNoiseConfig(
-        **{name: float(values[f"noise.{name}"]) for name in NOISE_PARAM_DOCS}, seed=int(values["noise_seed"])
+    plant = config_from_values(PlantConfig, values)
+    noise = dataclasses.replace(
+        config_from_values(SensorNoiseConfig, values, "noise"), seed=int(values["noise_seed"])
     )
     return SimConfig(
         control_period_s=float(values["control_period_s"]),
