@@ -15,6 +15,7 @@ from rosbags.rosbag2 import Reader
 
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_msgs_py.bag_types import fdwev_typestore
+from fdwev_msgs_py.conversions import trajectory_from_msg
 
 ODOM = "/vehicle/odom"
 IMU = "/vehicle/imu"
@@ -116,13 +117,8 @@ def load_run(bag: str | Path) -> RunData:
                         sim_status = {kv.key: kv.value for kv in st.values}
     trajectory = None
     if trajectory_msg is not None and len(trajectory_msg.points) >= 2:
-        pts = trajectory_msg.points
-        trajectory = ReferencePath(
-            np.array([p.x_m for p in pts]), np.array([p.y_m for p in pts]),
-            yaw=np.array([p.yaw_rad for p in pts]), curvature=np.array([p.curvature_1pm for p in pts]),
-            speed=np.array([p.speed_mps for p in pts]),
-            acceleration=np.array([p.acceleration_mps2 for p in pts]),
-        )
+        # rosbags' decoded message has the fields of fdwev_msgs/ReferenceTrajectory.
+        trajectory = trajectory_from_msg(trajectory_msg)
 
     def cols(rows: list[tuple], n: int) -> list[np.ndarray]:
         """Columns of the rows, one row per stamp: the sim re-sends a step (same stamp, same
