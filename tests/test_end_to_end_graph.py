@@ -22,6 +22,9 @@ PARK = "park"
 SCENARIO = "short"
 #: The paper's bound at 30 km/h for both controllers.
 DEVIATION_BOUND_M = 0.3
+#: Sim time of the controller swap, and how much of the run the new controller must drive [s].
+SWAP_AT_SIM_S = 1.5
+MIN_SIM_S_AFTER_SWAP = 2.0
 #: Figures that depend on the machine, not on the simulation.
 WALL_CLOCK_KEYS = {"wall_time_s", "real_time_factor", "controller_tick_p50_ms", "controller_tick_p99_ms"}
 
@@ -37,6 +40,7 @@ def test_graph_reaches_the_goal_without_collision_within_the_deviation_bound(
     assert metrics.collisions == 0
     assert metrics.max_abs_lateral_deviation_m <= DEVIATION_BOUND_M
     assert metrics.min_clearance_m > 0.0
+    assert metrics.command_timeouts == 0  # every step advanced on its own command
 
 
 def test_two_lockstep_runs_give_identical_metrics(tmp_path: Path) -> None:
@@ -88,9 +92,7 @@ def test_bag_holds_every_step_of_the_graph_with_its_custom_types(tmp_path: Path)
     assert len(run.obstacles) >= 2
 
 
-def _set_controller(run: GraphRun, value: str) -> bool:
-    client = run.node.create_client(SetParameters, "/tracker/set_parameters")
-    assert client.wait_for_service(timeout_sec=10.0)
+def _set_controller(run: GraphRun, client, value: str) -> bool:
     request = SetParameters.Request(
         parameters=[Parameter(name="controller",
                               value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value))]
@@ -112,19 +114,25 @@ def test_controller_swap_mid_run_keeps_the_command_continuous(tmp_path: Path) ->
                                    m.front_wheel_angle_rad, m.controller)),
         100,
     )
-    swapped = False
+    client = run.node.create_client(SetParameters, "/tracker/set_parameters")
+    swapped_at_s: float | None = None
     try:
+        # The swap is triggered by the commands' own stamps (not the wall-clock-paced
+        # diagnostics), early enough that most of the run is left for the new controller.
         while (result := run.poll()) is None:
-            if not swapped and float(run.watcher.values.get("sim_time_s", 0.0)) > 4.0:
-                assert _set_controller(run, "mpc")
-                assert not _set_controller(run, "pure_pursuit")  # refused with a reason
-                swapped = True
+            if swapped_at_s is None and commands and commands[-1][0] > SWAP_AT_SIM_S:
+                assert client.wait_for_service(timeout_sec=10.0)
+                assert _set_controller(run, client, "mpc")
+                assert not _set_controller(run, client, "pure_pursuit")  # refused with a reason
+                swapped_at_s = commands[-1][0]
         assert result.exit_code == 0, result.message
     finally:
         run.stop()
-    assert swapped
+    assert swapped_at_s is not None
     names = [c[2] for c in commands]
-    assert "cc" in names and "mpc" in names
+    first_mpc = names.index("mpc")  # ValueError: the swap never took effect
+    assert set(names[:first_mpc]) == {"cc"} and set(names[first_mpc:]) == {"mpc"}
+    assert commands[-1][0] - commands[first_mpc][0] >= MIN_SIM_S_AFTER_SWAP, (swapped_at_s, commands[-1][0])
     t = np.array([c[0] for c in commands])
     angle = np.array([c[1] for c in commands])
     rate_limit = load_vehicle_params().steering_actuator.rate_limit_radps

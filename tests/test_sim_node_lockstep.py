@@ -100,7 +100,13 @@ def scenario_file(tmp_path: Path) -> Path:
 
 
 def run_lockstep(
-    ros_graph: RosGraph, node_process, tmp_path: Path, steps: int, name: str = "sim", **chassis_kwargs
+    ros_graph: RosGraph,
+    node_process,
+    tmp_path: Path,
+    steps: int,
+    name: str = "sim",
+    sim_args: tuple[str, ...] = (),
+    **chassis_kwargs,
 ) -> tuple[ScriptedChassis, NodeProcess]:
     """Start a sim and a scripted chassis; spin until ``steps`` odometry samples have come."""
     chassis = ScriptedChassis(ros_graph, name=f"chassis_{name}", **chassis_kwargs)
@@ -115,6 +121,7 @@ def run_lockstep(
             "command_timeout_s:=0.3",
             "-p",
             "resend_period_s:=0.05",
+            *sim_args,
         ],
         name=name,
     )
@@ -178,10 +185,29 @@ def test_nan_command_is_rejected_logged_and_the_run_goes_on(ros_graph, node_proc
     assert len(chassis.samples) >= 40
 
 
-def test_missing_commands_time_out_and_the_last_command_is_held(
+def test_lockstep_waits_for_a_late_command_and_reports_the_stall(
     ros_graph, node_process, tmp_path: Path
 ) -> None:
-    chassis, sim = run_lockstep(ros_graph, node_process, tmp_path, 8, answer_until_step=5)
+    chassis, sim = run_lockstep(ros_graph, node_process, tmp_path, 5, answer_until_step=5)
+    ros_graph.spin_until(
+        lambda: int(chassis.status.get("lockstep_stalls", "0")) >= 1, timeout_s=20.0, what="a stall"
+    )
+    ros_graph.spin_for(1.0)  # more than three command timeouts
+    assert len(chassis.samples) == 6  # step 5 was never answered: the sim did not advance
+    assert chassis.status["command_timeouts"] == "0"
+    assert "still waiting for the WheelCommand of 0.100 s" in sim.output()
+    chassis.answer_until_step = 10**9  # the late command comes: stepping goes on
+    ros_graph.spin_until(lambda: len(chassis.samples) >= 20, timeout_s=20.0, what="stepping resumed")
+    assert chassis.status["lockstep_stalls"] == "1" and chassis.status["command_timeouts"] == "0"
+
+
+def test_hold_on_timeout_advances_on_the_last_command(
+    ros_graph, node_process, tmp_path: Path
+) -> None:
+    chassis, sim = run_lockstep(
+        ros_graph, node_process, tmp_path, 8, sim_args=("-p", "lockstep_on_timeout:=hold"),
+        answer_until_step=5,
+    )
     ros_graph.spin_until(
         lambda: int(chassis.status.get("command_timeouts", "0")) >= 2, timeout_s=20.0, what="two timeouts"
     )

@@ -11,9 +11,13 @@ Modes (``mode`` parameter):
 * ``lockstep`` (default): the protocol of ``docs/ARCHITECTURE.md``. The sim publishes the clock
   and the sensors of step k, all stamped t_k, and advances one control period only on the
   WheelCommand stamped t_k. Until it comes the sensors are re-sent every ``resend_period_s``
-  (wall clock); after the first command, a command later than ``command_timeout_s`` is logged,
-  counted and the last command held. Stepping starts once ``/vehicle/odom`` has
-  ``min_odometry_subscribers`` subscribers. Results do not depend on the machine's load.
+  (wall clock). A command later than ``command_timeout_s`` (after the first one) is counted as a
+  stall and logged, once per ``command_timeout_s``; with ``lockstep_on_timeout`` ``wait`` (the
+  default) the sim keeps waiting, so results do not depend on the machine's load or on a slow
+  step (a controller built mid-run, a JIT compile); with ``hold`` it counts a timeout and
+  advances on the last command, which keeps a graph with a lost node moving but makes the run
+  depend on timing. Stepping starts once ``/vehicle/odom`` has ``min_odometry_subscribers``
+  subscribers.
 * ``realtime``: one control period per period of wall clock, with the newest valid command;
   a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
 
@@ -56,6 +60,8 @@ from fdwev_sim.sensing import NOISE_PARAM_DOCS, SensorNoiseConfig, VehicleMeasur
 NODE_NAME = "sim"
 DIAGNOSTIC_NAME = "fdwev_sim: run"
 MODES = ("lockstep", "realtime")
+#: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
+LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
 
 _LEVELS = {
     RunState.WAITING: DiagnosticStatus.OK,
@@ -79,8 +85,11 @@ def parameter_specs() -> list[ParamSpec]:
         spec_from_field(SimConfig, "sensing_delay_s", "sensing delay T_delay (paper, section 4.1) [s]",
                         0.0, 1.0, read_only=True),
         ParamSpec("command_timeout_s", 1.0, "wall-clock wait for the step's WheelCommand after the "
-                  "first one; then the last command is held and a timeout counted [s]", 0.001, 600.0,
-                  read_only=True),
+                  "first one before it counts as late (lockstep: a stall; realtime: a timeout) [s]",
+                  0.001, 600.0, read_only=True),
+        ParamSpec("lockstep_on_timeout", "wait", "lockstep, command late: wait (deterministic) or "
+                  "hold the last command and advance (counted as a timeout)",
+                  choices=LOCKSTEP_TIMEOUT_ACTIONS, read_only=True),
         ParamSpec("resend_period_s", 0.2, "re-send the step's sensor messages this often (wall clock) "
                   "until its WheelCommand arrives [s]", 0.001, 60.0, read_only=True),
         ParamSpec("min_odometry_subscribers", 1, "start stepping once /vehicle/odom has this many "
@@ -144,6 +153,8 @@ class SimNode(Node):
         self._run_sim_start = 0.0
         self._last_command_wall = 0.0
         self._reported_state = self._runner.run_state
+        self._stalls = 0  # lockstep steps whose command was later than command_timeout_s
+        self._stall_reports = 0  # warnings logged for the current step
         self._messages: tuple[Clock, Odometry, Imu, WheelStates] | None = None
 
         check_period = max(0.001, min(p["resend_period_s"], p["command_timeout_s"]) / 4.0)
@@ -179,14 +190,25 @@ class SimNode(Node):
             if not self._got_first_command and now - self._publish_wall > self._params["resend_period_s"]:
                 self._publish_step(now, resend=True)
             return
-        if self._got_first_command and now - self._step_wall > self._params["command_timeout_s"]:
+        timeout = self._params["command_timeout_s"]
+        late = now - self._step_wall
+        if self._got_first_command and late > timeout and self._params["lockstep_on_timeout"] == "hold":
             self.get_logger().warning(
-                f"no WheelCommand for {self._runner.sim_time_s:.3f} s within "
-                f"{self._params['command_timeout_s']} s (wall); holding the last command"
+                f"no WheelCommand for {self._runner.sim_time_s:.3f} s within {timeout} s (wall); "
+                "holding the last command"
             )
             self._runner.advance_on_timeout()
             self._after_advance(now)
-        elif now - self._publish_wall > self._params["resend_period_s"]:
+            return
+        if self._got_first_command and late > timeout * (self._stall_reports + 1):
+            if self._stall_reports == 0:
+                self._stalls += 1
+            self._stall_reports += 1
+            self.get_logger().warning(
+                f"still waiting for the WheelCommand of {self._runner.sim_time_s:.3f} s after "
+                f"{late:.1f} s (wall); lockstep does not advance without it"
+            )
+        if now - self._publish_wall > self._params["resend_period_s"]:
             self._publish_step(now, resend=True)
 
     def _on_wheel_command(self, msg: WheelCommand) -> None:
@@ -254,6 +276,7 @@ class SimNode(Node):
         if not resend or self._messages is None:
             self._messages = self._build_messages(self._runner.measurement())
             self._step_wall = now
+            self._stall_reports = 0
         self._publish_wall = now
         clock, odom, imu, wheels = self._messages
         self._clock_pub.publish(clock)
@@ -323,6 +346,7 @@ class SimNode(Node):
     def _publish_diagnostics(self) -> None:
         values = self._runner.diagnostic_values()
         values["mode"] = self._mode
+        values["lockstep_stalls"] = str(self._stalls)
         values["real_time_factor"] = f"{self._real_time_factor():.2f}"
         status = DiagnosticStatus(
             level=_LEVELS[self._runner.run_state],

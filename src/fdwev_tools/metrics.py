@@ -35,6 +35,9 @@ class RunMetrics:
     controller_tick_p50_ms: float
     controller_tick_p99_ms: float
     controller_fallbacks: int
+    #: Steps the sim advanced on a held command because the step's own came too late (0 in a
+    #: lockstep run with ``lockstep_on_timeout`` wait: the run did not depend on timing).
+    command_timeouts: int
     wall_time_s: float | None = None
     real_time_factor: float | None = None
 
@@ -108,6 +111,7 @@ def compute_metrics(run: RunData, speed_kmh: float, wall_time_s: float | None = 
         controller_tick_p50_ms=float(np.percentile(ticks, 50)) if ticks.size else math.nan,
         controller_tick_p99_ms=float(np.percentile(ticks, 99)) if ticks.size else math.nan,
         controller_fallbacks=run.fallbacks,
+        command_timeouts=int(status.get("command_timeouts", "0")),
         wall_time_s=wall_time_s,
         real_time_factor=float(rtf) if rtf is not None else None,
     )
