@@ -146,6 +146,20 @@ class InflatedObstacles:
         foot = a[None, :] + t[:, None] * ab[None, :]
         return np.hypot(*(self.centres_m - foot).T) - self.radii_m
 
+    def fan_clearance(self, a: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """Smallest distance of each segment a-ends[k] to each inflated circle, shape (k, n).
+
+        The batch form of :meth:`segment_clearance` (kept separate: the walk calls that one per step).
+        """
+        ab = ends - a[None, :]
+        length2 = np.einsum("kd,kd->k", ab, ab)
+        rel = self.centres_m - a[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(length2[:, None] > 0.0, (ab @ rel.T) / length2[:, None], 0.0)
+        foot = a[None, None, :] + np.clip(t, 0.0, 1.0)[..., None] * ab[:, None, :]
+        gap = self.centres_m[None, :, :] - foot
+        return np.hypot(gap[..., 0], gap[..., 1]) - self.radii_m[None, :]
+
 
 @dataclass(frozen=True)
 class ApfResult:
@@ -531,3 +545,42 @@ def _boundary_follow_escape(walk: _Walk, first_side: float) -> tuple[tuple[ApfSt
         ApfStatus.BLOCKED,
         "the obstacles blocking the way reach the park boundary in both following directions",
     ), side
+
+
+# -- detour removal (post-processing of the walk, before the smoothing of section 5) -------------
+def remove_detours(
+    points_m: np.ndarray, obstacles: InflatedObstacles, detour_ratio: float, step_m: float
+) -> np.ndarray:
+    """The walk with its dead-end excursions replaced by straight, collision-free chords.
+
+    The boundary-following escape (and an APF walk that turns back out of a concave pocket)
+    leaves excursions a car cannot drive: the walk enters a pocket, turns round and leaves along
+    nearly the same way, a U-turn far tighter than R_min that no smoothing of section 5 can fit
+    without cutting through the obstacles. Greedily from the start, the walk jumps from point i
+    to the farthest later point j whose chord clears every inflated circle (so the mass centre
+    keeps the APF's clearance on it) and is shorter than the walked way by more than
+    ``detour_ratio`` (walked length > ratio x chord, e.g. 1.5: only a turn of about 170 deg or
+    more around an obstacle qualifies, the ordinary avoidance arcs stay). Chords are filled with
+    points at most ``step_m`` apart so the cubic spline follows them; the rest of the walk is
+    kept point for point. Returns the new (m, 2) points.
+    """
+    points = np.asarray(points_m, dtype=float)
+    walked = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))))
+    out = [points[:1]]
+    i = 0
+    while i < len(points) - 1:
+        chord = np.hypot(*(points[i + 1 :] - points[i]).T)
+        candidates = i + 1 + np.flatnonzero(walked[i + 1 :] - walked[i] > detour_ratio * chord)
+        j = i + 1
+        if len(candidates):
+            clear = np.all(obstacles.fan_clearance(points[i], points[candidates]) >= 0.0, axis=1)
+            if np.any(clear):
+                j = int(candidates[np.flatnonzero(clear)[-1]])
+        if j == i + 1:
+            out.append(points[j : j + 1])
+        else:
+            pieces = max(1, math.ceil(float(np.hypot(*(points[j] - points[i]))) / step_m))
+            fraction = np.arange(1, pieces + 1)[:, None] / pieces
+            out.append(points[i] + fraction * (points[j] - points[i])[None, :])
+        i = j
+    return np.vstack(out)

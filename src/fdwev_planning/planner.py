@@ -13,6 +13,14 @@ the car's side and an obstacle: room for the 0.3-0.6 m tracking deviations the p
 acceptable in a 100 m x 60 m park with a handful of obstacles, so the paper's model is kept; a
 smaller ``vehicle_radius_m`` can be set explicitly, and the footprint check below still
 guarantees the real body clears every obstacle by ``required_footprint_clearance_m``.
+
+Smoothing retries (section 5's spline + quintic per 10 points, see ``_smooth_clear``): the fit
+spacing that gives the park a trackable path (4 m) cuts the corners of tight bends round small
+obstacles, and a narrower one follows the walk's own tight bends. So the configured spacing is
+tried first (the park and short scenarios are accepted there, unchanged), then wider spacings,
+then narrower ones; at each, a fit that is drivable but too close has its fit samples pushed away
+from the obstacle and is refitted; and if the walk itself cannot be smoothed, its dead-end
+excursions (from the boundary-following escape) are cut and everything is tried again.
 """
 
 from __future__ import annotations
@@ -28,9 +36,15 @@ from fdwev_common.footprint import VehicleFootprint
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.scenario import CircleObstacle, Pose2D, Scenario
 from fdwev_common.vehicle_params import VehicleParams
-from fdwev_planning.apf import ApfConfig, ApfResult, InflatedObstacles, plan_apf
+from fdwev_planning.apf import ApfConfig, ApfResult, InflatedObstacles, plan_apf, remove_detours
 from fdwev_planning.clearance import ClearanceReport, path_clearance
-from fdwev_planning.smoothing import SmoothingConfig, smooth_path
+from fdwev_planning.smoothing import (
+    SmoothedPath,
+    SmoothingConfig,
+    fit_samples,
+    pushed_samples,
+    spline_samples,
+)
 from fdwev_planning.speed_profile import SpeedProfile, SpeedProfileConfig, plan_speed_profile
 
 
@@ -47,15 +61,27 @@ class PlannerConfig:
     min_turn_radius_m: float = 0.0
     #: A smoothed path whose body rectangle comes closer than this to an obstacle is rejected [m].
     required_footprint_clearance_m: float = 0.5
-    #: Factor by which the fit spacing grows per retry, and the largest spacing tried [m].
+    #: Factor by which the fit spacing grows (or shrinks) per retry, and the largest spacing tried [m].
     fit_spacing_growth: float = 1.4
     max_fit_spacing_m: float = 6.0
+    #: Smallest fit spacing tried once the wider ones failed [m] (= smoothing.fit_spacing_m: none).
+    min_fit_spacing_m: float = 1.4
+    #: Rounds of moving fit samples away from obstacles the fitted curve cuts too close (0: off).
+    clearance_push_iterations: int = 6
+    #: The samples are pushed to this much beyond the inflated circle (the APF's clearance) [m].
+    clearance_push_margin_m: float = 0.2
+    #: Dead-end excursions of the walk (walked length > ratio x chord) are cut before smoothing
+    #: again when the walk itself cannot be smoothed (0: off; else > 1).
+    detour_ratio: float = 1.5
 
     def validate(self) -> None:
         self.apf.validate()
         self.smoothing.validate()
         self.speed.validate()
-        names = ("safety_margin_m", "vehicle_radius_m", "min_turn_radius_m", "required_footprint_clearance_m")
+        names = (
+            "safety_margin_m", "vehicle_radius_m", "min_turn_radius_m", "required_footprint_clearance_m",
+            "clearance_push_margin_m",
+        )
         for name in names:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -68,6 +94,18 @@ class PlannerConfig:
                 f"PlannerConfig.max_fit_spacing_m ({self.max_fit_spacing_m}) must be >= "
                 f"smoothing.fit_spacing_m ({self.smoothing.fit_spacing_m})"
             )
+        narrowest = self.min_fit_spacing_m
+        if not (math.isfinite(narrowest) and 0.0 < narrowest <= self.smoothing.fit_spacing_m):
+            raise ValueError(
+                f"PlannerConfig.min_fit_spacing_m ({narrowest}) must be in (0, smoothing.fit_spacing_m "
+                f"({self.smoothing.fit_spacing_m})]"
+            )
+        if self.clearance_push_iterations < 0:
+            raise ValueError(
+                f"PlannerConfig.clearance_push_iterations must be >= 0, got {self.clearance_push_iterations}"
+            )
+        if not (self.detour_ratio == 0.0 or (math.isfinite(self.detour_ratio) and self.detour_ratio > 1.0)):
+            raise ValueError(f"PlannerConfig.detour_ratio must be 0 (off) or > 1, got {self.detour_ratio}")
 
 
 @dataclass(frozen=True)
@@ -88,9 +126,12 @@ class PlanDiagnostics:
     min_boundary_clearance_m: float = math.nan
     min_speed_limit_mps: float = math.nan
     start_heading_error_rad: float = 0.0
-    #: Fit spacing of the accepted smoothing and how many spacings were tried.
+    #: Fit spacing of the accepted smoothing and how many fits were made in all.
     fit_spacing_m: float = math.nan
     smoothing_attempts: int = 0
+    #: Rounds of sample pushing in the accepted smoothing; whether walk detours were cut first.
+    clearance_pushes: int = 0
+    detours_removed: bool = False
 
     def as_dict(self) -> dict[str, float | int | str]:
         return dict(self.__dict__)
@@ -129,6 +170,93 @@ def inflate(obstacles: tuple[CircleObstacle, ...], inflation_m: float) -> Inflat
     )
 
 
+def fit_spacings(config: PlannerConfig) -> list[float]:
+    """The fit spacings tried in order: the configured one, wider ones, then narrower ones."""
+    growth = config.fit_spacing_growth
+    spacings = [config.smoothing.fit_spacing_m]
+    while spacings[-1] * growth <= config.max_fit_spacing_m + 1e-9:
+        spacings.append(spacings[-1] * growth)
+    narrower = config.smoothing.fit_spacing_m / growth
+    while narrower >= config.min_fit_spacing_m - 1e-9:
+        spacings.append(narrower)
+        narrower /= growth
+    return spacings
+
+
+@dataclass(frozen=True)
+class _Smoothing:
+    smoothed: SmoothedPath
+    clearance: ClearanceReport
+    spacing_m: float
+    attempts: int
+    pushes: int
+    detours_removed: bool
+
+
+def _smooth_clear(
+    walk_m: np.ndarray,
+    obstacles: tuple[CircleObstacle, ...],
+    inflated: InflatedObstacles,
+    bounds_m: tuple[float, float, float, float],
+    footprint: VehicleFootprint,
+    r_min: float,
+    vehicle_radius: float,
+    inflation: float,
+    config: PlannerConfig,
+) -> _Smoothing:
+    """Section 5's smoothing of the walk, retried until drivable (|kappa| <= 1/R_min) and clear.
+
+    With the configured fit spacing first (the paper's spline + quintic per 10 points), then wider
+    spacings (they cut the walk's tight bends more: lower curvature), then narrower ones (they
+    follow it closer: more clearance around small obstacles). At every spacing a fit that is
+    drivable but too close to an obstacle has its fit samples pushed outwards and is refitted
+    (:func:`fdwev_planning.smoothing.pushed_samples`, up to ``clearance_push_iterations`` rounds).
+    If no spacing works on the walk, its dead-end excursions are cut
+    (:func:`fdwev_planning.apf.remove_detours`) and the spacings are tried again on the result.
+    Returns the first acceptable smoothing, else the first one made (configured spacing, walk as is).
+    """
+    centres = np.array([[o.x_m, o.y_m] for o in obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius_m for o in obstacles], dtype=float)
+    push_to = max(inflation, vehicle_radius + config.required_footprint_clearance_m)
+    push_to += config.clearance_push_margin_m
+    first: _Smoothing | None = None
+    attempts = 0
+    variants: list[tuple[np.ndarray, bool]] = [(walk_m, False)]
+    if config.detour_ratio > 0.0:
+        variants.append((np.empty((0, 2)), True))  # computed only if the walk as is fails
+    for points, detours_removed in variants:
+        if detours_removed:
+            points = remove_detours(walk_m, inflated, config.detour_ratio, config.apf.step_m)
+            if len(points) == len(walk_m) and np.array_equal(points, walk_m):
+                break
+        for spacing in fit_spacings(config):
+            smoothing = dataclasses.replace(config.smoothing, fit_spacing_m=spacing)
+            samples = spline_samples(points, spacing, smoothing.window_points)
+            for push in range(config.clearance_push_iterations + 1):
+                attempts += 1
+                smoothed = fit_samples(samples, smoothing)
+                geometric = ReferencePath(
+                    smoothed.x_m, smoothed.y_m, smoothed.yaw_rad, smoothed.curvature_1pm
+                )
+                clearance = path_clearance(geometric, obstacles, footprint, bounds_m)
+                result = _Smoothing(smoothed, clearance, spacing, attempts, push, detours_removed)
+                first = first or result
+                drivable = float(np.max(np.abs(smoothed.curvature_1pm))) <= 1.0 / r_min
+                clear = (
+                    clearance.min_footprint_clearance_m >= config.required_footprint_clearance_m
+                    and clearance.min_centre_clearance_m >= vehicle_radius
+                    and clearance.min_boundary_clearance_m >= 0.0
+                )
+                if drivable and clear:
+                    return result
+                pushed = pushed_samples(smoothed, centres, radii, push_to)
+                if pushed is None or (push > 0 and not drivable):
+                    break  # nothing to push, or pushing out only tightened the bend
+                samples = pushed
+    assert first is not None
+    return dataclasses.replace(first, attempts=attempts)
+
+
 def plan_path(
     start: Pose2D,
     goal: Pose2D,
@@ -163,26 +291,9 @@ def plan_path(
     r_min = min_turn_radius_m(vehicle, config)
     footprint = VehicleFootprint.from_vehicle(vehicle)
     vehicle_radius = inflation - config.safety_margin_m
-    # Smooth with the configured fit spacing; where the result is tighter than 1/R_min or comes
-    # too close to an obstacle, widen the quintic windows step by step (they cut the APF's tight
-    # bends more) up to max_fit_spacing_m and keep the first acceptable result, else the last.
-    spacing = config.smoothing.fit_spacing_m
-    attempts = 0
-    while True:
-        attempts += 1
-        smoothing = dataclasses.replace(config.smoothing, fit_spacing_m=spacing)
-        smoothed = smooth_path(apf.points_m, smoothing)
-        geometric = ReferencePath(smoothed.x_m, smoothed.y_m, smoothed.yaw_rad, smoothed.curvature_1pm)
-        clearance = path_clearance(geometric, obstacles, footprint, bounds_m)
-        drivable = float(np.max(np.abs(smoothed.curvature_1pm))) <= 1.0 / r_min
-        clear = (
-            clearance.min_footprint_clearance_m >= config.required_footprint_clearance_m
-            and clearance.min_centre_clearance_m >= vehicle_radius
-        )
-        next_spacing = spacing * config.fit_spacing_growth
-        if (drivable and clear) or next_spacing > config.max_fit_spacing_m + 1e-9:
-            break
-        spacing = next_spacing
+    smoothing = _smooth_clear(apf.points_m, obstacles, inflated, bounds_m, footprint, r_min, vehicle_radius,
+                              inflation, config)
+    smoothed, clearance = smoothing.smoothed, smoothing.clearance
     t2 = time.perf_counter()
     speed = plan_speed_profile(
         smoothed.arc_length_m, smoothed.curvature_1pm, set_speed_mps, initial_speed_mps,
@@ -203,8 +314,10 @@ def plan_path(
         smoothing_ms=1e3 * (t2 - t1),
         speed_ms=1e3 * (t3 - t2),
         clearance_ms=1e3 * (t4 - t3),
-        fit_spacing_m=spacing,
-        smoothing_attempts=attempts,
+        fit_spacing_m=smoothing.spacing_m,
+        smoothing_attempts=smoothing.attempts,
+        clearance_pushes=smoothing.pushes,
+        detours_removed=smoothing.detours_removed,
         total_ms=1e3 * (t4 - t0),
         inflation_m=inflation,
         path_length_m=path.length_m,

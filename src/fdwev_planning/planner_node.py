@@ -87,8 +87,12 @@ PLANNER_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "vehicle_radius_m": ("vehicle circle radius for inflation; 0: from the vehicle file [m]", 0.0, 50.0),
     "min_turn_radius_m": ("R_min; 0: wheelbase / tan(steering angle limit) [m]", 0.0, 1000.0),
     "required_footprint_clearance_m": ("least body-to-obstacle gap of an accepted path [m]", 0.0, 50.0),
-    "fit_spacing_growth": ("fit-spacing factor per smoothing retry", 1.01, 10.0),
+    "fit_spacing_growth": ("fit-spacing factor per smoothing retry (wider, then narrower)", 1.01, 10.0),
     "max_fit_spacing_m": ("largest fit spacing tried [m]", 0.05, 50.0),
+    "min_fit_spacing_m": ("smallest fit spacing tried after the wider ones [m]", 0.05, 20.0),
+    "clearance_push_iterations": ("rounds of pushing fit samples off obstacles per spacing (0: off)", 0, 100),
+    "clearance_push_margin_m": ("fit samples are pushed this far beyond the inflated circles [m]", 0.0, 10.0),
+    "detour_ratio": ("walk detours longer than ratio x chord are cut before a retry (0: off)", 0.0, 100.0),
 }
 
 

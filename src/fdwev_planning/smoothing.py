@@ -20,6 +20,9 @@ windows are fitted together as one constrained least-squares problem:
 
 C2 continuity of x and y in one parameter makes position, heading and curvature continuous at
 the joins wherever |r'| > 0.
+
+``pushed_samples`` moves the fit samples of step 2 away from obstacles that the fitted curve
+cuts too close, for a refit with :func:`fit_samples` (the planner's clearance retry).
 """
 
 from __future__ import annotations
@@ -205,7 +208,11 @@ _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(5)
 def smooth_path(points: np.ndarray, config: SmoothingConfig) -> SmoothedPath:
     """Spline + piecewise quintic smoothing of the APF points, resampled at a uniform step."""
     config.validate()
-    samples = spline_samples(points, config.fit_spacing_m, config.window_points)
+    return fit_samples(spline_samples(points, config.fit_spacing_m, config.window_points), config)
+
+
+def fit_samples(samples: np.ndarray, config: SmoothingConfig) -> SmoothedPath:
+    """Steps 3 and 4 of the module docstring: the quintic windows fitted to ``samples``, resampled."""
     curve = fit_piecewise_quintic(
         samples, config.window_points, continuity_order=config.join_continuity_order
     )
@@ -246,3 +253,34 @@ def smooth_path(points: np.ndarray, config: SmoothingConfig) -> SmoothedPath:
         curve=curve,
         fit_points_m=samples,
     )
+
+
+def pushed_samples(
+    smoothed: SmoothedPath, centres_m: np.ndarray, radii_m: np.ndarray, clearance_m: float
+) -> np.ndarray | None:
+    """The fit samples of ``smoothed`` moved away from obstacles the fitted curve cuts too close.
+
+    The least-squares quintics of section 5 cut the inside of a bend around a small obstacle
+    (the wider the fit spacing, the more). At every fit sample the fitted curve is evaluated
+    (sample i sits at the sample arc length sigma_i), and where it is closer than
+    ``clearance_m`` to the nearest obstacle surface (circles ``centres_m`` (n, 2), ``radii_m``),
+    the sample is moved by that deficit along the obstacle's outward normal through the curve
+    point; refitting then bends the curve out without tightening the fit spacing. The first and
+    last samples (start and goal) stay. Returns None when no sample has a deficit.
+    """
+    samples = smoothed.fit_points_m
+    if len(radii_m) == 0:
+        return None
+    sigma = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(samples, axis=0).T))))
+    on_curve = smoothed.curve.evaluate(np.minimum(sigma, smoothed.curve.knots[-1]))
+    offset = on_curve[:, None, :] - centres_m[None, :, :]
+    gap = np.hypot(offset[..., 0], offset[..., 1]) - radii_m[None, :]
+    nearest = np.argmin(gap, axis=1)
+    rows = np.arange(len(samples))
+    deficit = np.maximum(clearance_m - gap[rows, nearest], 0.0)
+    deficit[0] = deficit[-1] = 0.0
+    if not np.any(deficit > 0.0):
+        return None
+    normal = offset[rows, nearest]
+    normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
+    return samples + deficit[:, None] * normal
