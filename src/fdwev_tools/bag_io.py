@@ -29,9 +29,9 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from io import StringIO
 from pathlib import Path
 
+import yaml
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -45,7 +45,6 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
-from ruamel.yaml import YAML
 
 BAG_VERSION = 9
 COMPRESSIONS = ("none", "zstd")
@@ -283,11 +282,12 @@ def _qos_text(conn: Connection) -> str:
 
 
 def _dump_yaml(data: object) -> str:
-    yaml = YAML(typ="safe")
-    yaml.default_flow_style = False
-    stream = StringIO()
-    yaml.dump(data, stream)
-    return stream.getvalue().strip()
+    # PyYAML's C emitter: metadata.yaml is rewritten after every split, and a pure-Python emitter
+    # took about 0.14 s of the recorder's time per split (its share of 2 cores during a run).
+    return yaml.dump(data, Dumper=_YAML_DUMPER, default_flow_style=False, sort_keys=False).strip()
+
+
+_YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
 # -- message definitions ------------------------------------------------------------------
