@@ -1,6 +1,6 @@
 """The full multi-process graph: goal, no collision and the paper's deviation bound on the park;
-on the short scenario a live controller swap, determinism, and a bag that matches what the graph
-published."""
+on the short scenario a live controller swap, determinism (also between separate processes and
+one composed process), and a bag that matches what the graph published."""
 
 from __future__ import annotations
 
@@ -43,9 +43,10 @@ def test_graph_reaches_the_goal_without_collision_within_the_deviation_bound(
     assert metrics.command_timeouts == 0  # every step advanced on its own command
 
 
-def test_two_lockstep_runs_give_identical_metrics(tmp_path: Path) -> None:
+def test_two_lockstep_runs_separate_and_composed_give_identical_metrics(tmp_path: Path) -> None:
+    # One process per node, then the same nodes under one executor (the demo's default).
     first = run_graph(SCENARIO, "mpc", 30.0, tmp_path / "a")
-    second = run_graph(SCENARIO, "mpc", 30.0, tmp_path / "b")
+    second = run_graph(SCENARIO, "mpc", 30.0, tmp_path / "b", single_process=True)
     assert first.exit_code == 0 and second.exit_code == 0
     metrics = [
         {k: v for k, v in compute_metrics(load_run(d / run_name("mpc", 30.0)), 30.0).as_dict().items()

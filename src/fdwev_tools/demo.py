@@ -1,7 +1,14 @@
 """``scripts/demo``: the paper's experiment redone (section 5): CC and MPC at 30 and 50 km/h.
 
-Four lockstep runs through the park, each recorded to a bag; then, from the bags alone, the six
-panels of each run, ``metrics.json`` and ``comparison.md`` with our numbers beside the paper's.
+Four lockstep runs through the park (and the CC with the paper's literal G_out), each recorded
+to a bag; then, from the bags alone, the six panels of each run, ``metrics.json`` and
+``comparison.md`` with our numbers beside the paper's.
+
+Each run's graph (sim, planner, preview, tracker, chassis, recorder) is composed in one process
+under one executor by default, as a ROS 2 component container would run it: the same nodes and
+topics over DDS, the same numbers (lockstep; ``tests/test_end_to_end_graph.py`` checks that the
+two give identical metrics), and about twice the real-time factor of one process per node on a
+2-core machine. ``--separate-processes`` runs one process per node, as ``scripts/launch`` does.
 """
 
 from __future__ import annotations
@@ -85,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     parser.add_argument("--scenario", default="park")
     parser.add_argument("--params", type=Path, default=DEFAULT_PARAMS_FILE)
-    parser.add_argument("--single-process", action="store_true", help="each run in one process")
+    parser.add_argument("--separate-processes", action="store_true",
+                        help="one process per node (default: the graph composed in one process)")
     args = parser.parse_args(argv)
     out: Path = args.out
     if out.exists() and any(out.iterdir()):
@@ -107,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         result = run_graph(
             args.scenario, controller, speed, out, params_file=params, name=demo_run.name,
-            single_process=args.single_process,
+            single_process=not args.separate_processes,
             progress=lambda line, label=label: print(f"\r  {label}: {line}", end="", flush=True),
         )
         print(f"\r  {label}: {result.state} in {result.wall_time_s:.1f} s wall"
@@ -120,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         run = load_run(bag)
         metrics = compute_metrics(run, speed, wall_time_s=result.wall_time_s)
         plot_run(run, metrics, out / f"{bag.name}.png")
-        rows.append({**metrics.as_dict(), "variant": demo_run.variant, "run": demo_run.name})
+        rows.append({**metrics.as_dict(), "variant": demo_run.variant, "run": demo_run.name,
+                     "graph": "separate processes" if args.separate_processes else "composed"})
         failures += int(result.exit_code != 0)
     (out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
     (out / "comparison.md").write_text(comparison_markdown(rows, args.scenario))

@@ -81,16 +81,21 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "",
         "## Speed of the graph",
         "",
-        "| run | sim time [s] | wall time [s] | real-time factor (lockstep, multi-process) |",
-        "|---|---|---|---|",
+        "Lockstep real-time factor of the whole graph (all six nodes, the recorder included), as "
+        "the sim reports it; target >= 10x. `composed`: the nodes under one executor in one "
+        "process; `separate processes`: one per node (`scripts/demo --separate-processes`).",
+        "",
+        "| run | graph | sim time [s] | wall time [s] | real-time factor | >= 10x |",
+        "|---|---|---|---|---|---|",
     ]
     for r in rows:
         name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
         wall = r.get("wall_time_s")
         rtf = r.get("real_time_factor")
+        meets = "-" if rtf is None else ("yes" if rtf >= 10.0 else "**no**")
         lines.append(
-            f"| {name} | {r['sim_time_s']:.1f} | {'-' if wall is None else f'{wall:.1f}'} | "
-            f"{'-' if rtf is None else f'{rtf:.1f}'} |"
+            f"| {name} | {r.get('graph', 'separate processes')} | {r['sim_time_s']:.1f} | "
+            f"{'-' if wall is None else f'{wall:.1f}'} | {'-' if rtf is None else f'{rtf:.1f}'} | {meets} |"
         )
     lines += ["", "## Figures", ""]
     for r in rows:
