@@ -135,12 +135,16 @@ def test_a_silent_tracker_makes_the_chassis_hold_after_the_timeout(ros_graph) ->
     for k in range(3):
         valid = driver.step(k)
     # The tracker stops; the sim goes on (after its own command timeout) with new samples.
-    k = 3
-    while not driver.commands or stamp_to_ns(driver.commands[-1].header.stamp) != START_NS + 8 * PERIOD_NS:
-        assert k <= 8, "the chassis answered before the steering timeout"
+    def answered(step: int) -> bool:
+        stamp = START_NS + step * PERIOD_NS
+        return bool(driver.commands) and stamp_to_ns(driver.commands[-1].header.stamp) == stamp
+
+    for k in range(3, 8):  # within the steering timeout: no answer (waiting 0.1 s cannot fail falsely)
         driver.sensors(START_NS + k * PERIOD_NS)
         ros_graph.spin_for(0.1)
-        k += 1
+        assert not answered(k), f"the chassis answered step {k} before the steering timeout"
+    driver.sensors(START_NS + 8 * PERIOD_NS)
+    ros_graph.spin_until(lambda: answered(8), timeout_s=10.0, what="the held command of step 8")
     held = driver.commands[-1]
     # Newest command at step 2; step 8 is the first more than 0.1 s later.
     assert len(driver.commands) == 4

@@ -73,8 +73,12 @@ def graph(ros_graph) -> Iterator[CliGraph]:
         test_graph.stop()
 
 
+#: Longer than the CLI's default: on a loaded machine discovery can take several seconds.
+CLI_TIMEOUT_S = "20"
+
+
 def run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = cli.main(list(argv))
+    code = cli.main(["--timeout", CLI_TIMEOUT_S, *argv])
     captured = capsys.readouterr()
     return code, captured.out, captured.err
 
@@ -124,7 +128,7 @@ def test_topic_echo_prints_yaml_and_fields(graph, capsys) -> None:
 
 
 def test_topic_hz_reports_wall_and_stamp_rates(graph, capsys) -> None:
-    code, out, _ = run(capsys, "topic", "hz", "/test/wheel_cmd", "--duration", "1.2")
+    code, out, _ = run(capsys, "topic", "hz", "/test/wheel_cmd", "--duration", "2.0")
     assert code == 0
     final = out.strip().splitlines()[-2:]
     assert final[0].startswith("average rate (wall clock): ")

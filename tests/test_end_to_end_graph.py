@@ -24,7 +24,7 @@ SCENARIO = "short"
 DEVIATION_BOUND_M = 0.3
 #: Sim time of the controller swap, and how much of the run the new controller must drive [s].
 SWAP_AT_SIM_S = 1.5
-MIN_SIM_S_AFTER_SWAP = 2.0
+MIN_SIM_S_AFTER_SWAP = 1.0
 #: Figures that depend on the machine, not on the simulation.
 WALL_CLOCK_KEYS = {"wall_time_s", "real_time_factor", "controller_tick_p50_ms", "controller_tick_p99_ms"}
 

@@ -3,6 +3,8 @@ bag holds the run up to the interruption."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import subprocess
 import sys
@@ -17,6 +19,18 @@ from fdwev_tools.run_data import load_run
 def _processes_mentioning(text: str) -> list[str]:
     out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True, check=True).stdout
     return [line for line in out.splitlines() if text in line and "ps -eo" not in line]
+
+
+def _node_processes(out: Path) -> list[str]:
+    """The run's node processes once exec'd (a child between fork and exec still shows the
+    launcher's command line)."""
+    return [line for line in _processes_mentioning(str(out)) if "--params-file" in line]
+
+
+def _kill_leftovers(out: Path) -> None:
+    for line in _processes_mentioning(str(out)):
+        with contextlib.suppress(ProcessLookupError, ValueError):
+            os.kill(int(line.split()[0]), signal.SIGKILL)
 
 
 def _recorded_odometry(bag: Path) -> int:
@@ -40,29 +54,34 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
     )
     bag = out / "cc_30kmh"
     try:
-        deadline = time.monotonic() + 60.0
-        # Realtime pacing: wait until closed splits hold about a second of the running loop.
-        while _recorded_odometry(bag) < 50:
-            assert launcher.poll() is None, launcher.stderr.read().decode()
-            assert time.monotonic() < deadline, "the run did not start recording"
-            time.sleep(0.1)
-        assert len(_processes_mentioning(str(out))) >= 6  # the six nodes run
-        interrupted = time.monotonic()
-        launcher.send_signal(signal.SIGINT)
-        code = launcher.wait(timeout=10.0)
-        stop_s = time.monotonic() - interrupted
-    finally:
-        if launcher.poll() is None:  # the test failed before its Ctrl-C: stop the run anyway
+        try:
+            deadline = time.monotonic() + 60.0
+            # Realtime pacing: wait until closed splits hold about a second of the running loop.
+            while _recorded_odometry(bag) < 50:
+                assert launcher.poll() is None, launcher.stderr.read().decode()
+                assert time.monotonic() < deadline, "the run did not start recording"
+                time.sleep(0.1)
+            assert len(_node_processes(out)) == 6  # the six nodes run
+            interrupted = time.monotonic()
             launcher.send_signal(signal.SIGINT)
-            try:
-                launcher.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                launcher.kill()  # its nodes follow (they die with their parent)
-                launcher.wait()
-    print(f"stopped {stop_s:.2f} s after Ctrl-C")
-    assert code == 130
-    assert stop_s < 3.0  # 2 s by design; slack for a loaded 2-core machine
-    assert _processes_mentioning(str(out)) == []
+            code = launcher.wait(timeout=10.0)
+            stop_s = time.monotonic() - interrupted
+        finally:
+            if launcher.poll() is None:  # the test failed before its Ctrl-C: stop the run anyway
+                launcher.send_signal(signal.SIGINT)
+                try:
+                    launcher.wait(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    launcher.kill()  # its nodes follow (they die with their parent)
+                    launcher.wait()
+        print(f"stopped {stop_s:.2f} s after Ctrl-C")
+        assert code == 130
+        # About 1.5 s by design; the bound leaves slack for a loaded 2-core machine and still catches
+        # the normal-end path, which gives the recorder up to 10 s.
+        assert stop_s < 5.0
+        assert _processes_mentioning(str(out)) == []
+    finally:
+        _kill_leftovers(out)  # a failed test must not leave a graph on the session's domain
     run = load_run(bag)
     assert run.message_counts["/vehicle/odom"] >= 50  # about 1 s of a 0.02 s loop, at least
     assert run.trajectory is not None
@@ -74,13 +93,18 @@ def test_a_killed_launcher_leaves_no_node_behind(tmp_path: Path) -> None:
         [sys.executable, "-m", "fdwev_tools.launch", "--scenario", "short", "--realtime", "--out", str(out)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )
-    deadline = time.monotonic() + 60.0
-    while len(_processes_mentioning(str(out))) < 6:
-        assert launcher.poll() is None and time.monotonic() < deadline, "the nodes did not start"
-        time.sleep(0.1)
-    launcher.kill()
-    launcher.wait()
-    deadline = time.monotonic() + 10.0
-    while _processes_mentioning(str(out)) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert _processes_mentioning(str(out)) == []
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(_node_processes(out)) < 6:
+            assert launcher.poll() is None and time.monotonic() < deadline, "the nodes did not start"
+            time.sleep(0.1)
+        launcher.kill()
+        launcher.wait()
+        deadline = time.monotonic() + 10.0
+        while _processes_mentioning(str(out)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _processes_mentioning(str(out)) == []
+    finally:
+        launcher.kill()
+        launcher.wait()
+        _kill_leftovers(out)  # a failed test must not leave a graph on the session's domain

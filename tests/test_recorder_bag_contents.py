@@ -182,9 +182,10 @@ def test_log_times_follow_sim_time(ros_graph, node_process, tmp_path: Path) -> N
     assert [t for t, _ in topics["/clock"]] == clock_ns  # a /clock is logged at the time it carries
     for i, (t, msg) in enumerate(topics[STREAM_TOPIC]):
         assert msg.header.stamp.sec == i
-        # Received after /clock i+1 was sent: logged at that sim time (or the one before, if the
-        # two subscriptions were served in the other order), never at a wall-clock time.
-        assert clock_ns[max(0, i - 1)] <= t <= clock_ns[i], (i, t)
+        # Received after /clock i+1 was sent: logged at that sim time (or one or two before, if
+        # the subscriptions were served in the other order or a /clock was retransmitted), never
+        # at a wall-clock time.
+        assert clock_ns[max(0, i - 2)] <= t <= clock_ns[i], (i, t)
 
 
 def test_sigkill_leaves_the_closed_splits_readable(ros_graph, node_process, tmp_path: Path) -> None:

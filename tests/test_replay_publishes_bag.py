@@ -83,7 +83,7 @@ def test_rate_zero_publishes_every_message_in_order_with_clock(ros_graph, tmp_pa
     write_bag(bag)
     got = listen(ros_graph)
     proc = start_replay([str(bag), "--rate", "0", "--wait-for-subscriber", "/test/wheel_cmd",
-                         "--wait-for-subscriber", "/clock"])
+                         "--wait-for-subscriber", "/clock", "--wait-for-subscriber", "/test/trajectory"])
     try:
         ros_graph.spin_until(lambda: proc.poll() is not None and len(got["wheel"]) == COUNT, 30.0,
                              f"{COUNT} wheel commands and the end of the replay")
@@ -118,12 +118,13 @@ def test_rate_paces_by_log_time_and_topics_filter(ros_graph, tmp_path: Path) -> 
         _out, err = proc.communicate(timeout=10)
     assert proc.returncode == 0, err
     assert got["clock"] == [] and got["trajectory"] == []  # filtered out
-    span_s = (count - 1) * STEP_NS * 1e-9
     # At rate 2 the messages cannot arrive faster than half the recorded span. Arrival times are
-    # taken in this (loaded) process: the first one may be late by a scheduling delay or a
-    # late-matched reliable reader, which shortens the measured span; the 25 % margin (0.25 s)
-    # absorbs that, while an unpaced or burst-started replay arrives within a few ms.
-    arrival_span_s = got["wheel_wall"][-1] - got["wheel_wall"][0]
+    # taken in this (loaded) process, from the 20th message on: the first ones may come late (a
+    # scheduling delay, a late-matched reliable reader) and bunch up; the 25 % margin absorbs the
+    # rest, while an unpaced replay arrives within a few ms.
+    first = 20
+    span_s = (count - 1 - first) * STEP_NS * 1e-9
+    arrival_span_s = got["wheel_wall"][-1] - got["wheel_wall"][first]
     assert arrival_span_s >= 0.75 * span_s / 2.0, (arrival_span_s, span_s)
 
 

@@ -198,7 +198,8 @@ def test_lockstep_waits_for_a_late_command_and_reports_the_stall(
     assert "still waiting for the WheelCommand of 0.100 s" in sim.output()
     chassis.answer_until_step = 10**9  # the late command comes: stepping goes on
     ros_graph.spin_until(lambda: len(chassis.samples) >= 20, timeout_s=20.0, what="stepping resumed")
-    assert chassis.status["lockstep_stalls"] == "1" and chassis.status["command_timeouts"] == "0"
+    # At least the stall of step 5; a descheduled test process may have stalled another step.
+    assert int(chassis.status["lockstep_stalls"]) >= 1 and chassis.status["command_timeouts"] == "0"
 
 
 def test_hold_on_timeout_advances_on_the_last_command(
@@ -271,7 +272,8 @@ def test_realtime_mode_is_paced_by_the_wall_clock(ros_graph, node_process, tmp_p
     elapsed_sim = (max(chassis.samples) - first_stamp) / 1e9
     # Paced: about one sim second per wall second, not as fast as the graph allows (lockstep
     # reaches tens of sim seconds per wall second here). Lenient bounds for a shared machine.
-    assert 0.3 * elapsed_wall < elapsed_sim < 1.5 * elapsed_wall
+    # The upper bound allows a catch-up (at most 5 steps per tick) after a start-up stall.
+    assert 0.3 * elapsed_wall < elapsed_sim < 3.0 * elapsed_wall
     assert chassis.status.get("mode") == "realtime"
 
 

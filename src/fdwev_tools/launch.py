@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import functools
 import importlib
 import os
 import signal
@@ -134,12 +135,15 @@ class RunWatcher:
         )
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(launcher_pid: int) -> None:
     """In the child before exec: SIGTERM when the launcher dies, even by SIGKILL (Linux), so
-    a killed launcher leaves no node behind."""
+    a killed launcher leaves no node behind. A launcher that died between the fork and the
+    prctl would never send it: the child then ends at once."""
     with contextlib.suppress(OSError, AttributeError):
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != launcher_pid:
+        os._exit(1)
 
 
 class Supervisor:
@@ -157,7 +161,7 @@ class Supervisor:
         ]
         proc = subprocess.Popen(
             cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=functools.partial(_die_with_parent, os.getpid()),
         )
         log.close()
         self.children.append((spec.name, proc))

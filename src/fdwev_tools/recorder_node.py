@@ -65,8 +65,10 @@ GRAPH_TOPICS = [
     "/chassis/wheel_cmd",
 ]
 
-#: The lockstep sim starts stepping once /vehicle/odom has all its subscribers; subscribing to it
-#: last in a discovery pass lets the recorder's other subscriptions match before the first step.
+#: The lockstep sim starts stepping once /vehicle/odom has all its subscribers. The recorder
+#: subscribes to it only after every other listed topic (or after ``start_gate_wait_s``), so that
+#: the first step of every lockstep topic is recorded: in one discovery pass the sim's other
+#: topics or another node's may not be visible yet.
 START_GATE_TOPICS = ("/vehicle/odom",)
 
 
@@ -118,6 +120,9 @@ PARAM_SPECS = (
     ParamSpec("compression", "none", "MCAP chunk compression", choices=COMPRESSIONS, read_only=True),
     ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of the /diagnostics report [s]",
               0.05, 60.0),
+    ParamSpec("start_gate_wait_s", 10.0, "wall time after start-up during which the subscription "
+              "to /vehicle/odom (the lockstep sim's start gate) waits for every other listed topic "
+              "to be recorded [s]", 0.0, 600.0, read_only=True),
 )
 
 
@@ -179,7 +184,18 @@ class RecorderNode(Node):
         if self.params["record_discovered_topics"]:
             candidates += sorted(t for t in graph if t not in self._wanted)
         candidates.sort(key=lambda t: t in START_GATE_TOPICS)  # stable: gate topics last
+        pending = [t for t in self._wanted if t not in START_GATE_TOPICS and t not in self._subscribed
+                   and t not in self._excluded and t not in self._skipped]
+        hold_gate = bool(pending) and time.monotonic() - self._started < self.params["start_gate_wait_s"]
         for topic in candidates:
+            if topic in START_GATE_TOPICS and topic not in self._subscribed:
+                if hold_gate:
+                    continue
+                if pending:
+                    self.get_logger().warning(
+                        f"subscribing to {topic} (the sim's start gate) after "
+                        f"{self.params['start_gate_wait_s']:g} s without {', '.join(pending)}: not "
+                        "published yet, their first messages may be missing")
             if topic in self._subscribed:
                 self._check_late_publishers(topic)
             elif topic not in self._excluded and topic not in self._skipped:
