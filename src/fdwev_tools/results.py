@@ -83,7 +83,10 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "",
         "Lockstep real-time factor of the whole graph (all six nodes, the recorder included), as "
         "the sim reports it; target >= 10x. `composed`: the nodes under one executor in one "
-        "process; `separate processes`: one per node (`scripts/demo --separate-processes`).",
+        "process; `separate processes`: one per node (`scripts/demo --separate-processes`). "
+        "One run each, so one sample of a noisy figure: `scripts/bench_graph` compares both "
+        "graphs for CC and MPC side by side over repeats. The MPC's tick (about 0.6 ms of the "
+        "2 ms a step may take at 10x) keeps its runs below the target.",
         "",
         "| run | graph | sim time [s] | wall time [s] | real-time factor | >= 10x |",
         "|---|---|---|---|---|---|",
