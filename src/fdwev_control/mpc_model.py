@@ -154,13 +154,20 @@ def matrix_exponential(matrix: np.ndarray) -> np.ndarray:
     return result
 
 
-def discretise_zoh(a: np.ndarray, b: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]``."""
+@njit(cache=True)
+def _zoh_exponential(a: np.ndarray, b: np.ndarray, sample_time_s: float) -> np.ndarray:
+    """``expm([[A, B], [0, 0]] T)`` (one compiled call: the augmented matrix and its exponential)."""
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a * sample_time_s
     augmented[:n, n:] = b * sample_time_s
-    phi = matrix_exponential(augmented)
+    return matrix_exponential(augmented)
+
+
+def discretise_zoh(a: np.ndarray, b: np.ndarray, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]``."""
+    n = a.shape[0]
+    phi = _zoh_exponential(a, b, sample_time_s)
     return phi[:n, :n], phi[:n, n:]
 
 
@@ -219,6 +226,9 @@ class Predictor:
         # Index into [0, w_0, .., w_{Np-1}] giving the Toeplitz matrix of the demand convolution.
         conv = np.arange(n_p)[:, None] - np.arange(n_p)[None, :]
         self._toeplitz_index = np.where(conv >= 0, conv + 1, 0)
+        # Work buffers: the columns [b_steer, b_demand, x(k)] and [0, w_0, .., w_{Np-1}].
+        self._columns = np.empty((4, 3))
+        self._padded_demand = np.zeros(n_p + 1)
 
     def predict(
         self,
@@ -230,19 +240,61 @@ class Predictor:
         """(free outputs (Np, 5), S (Np, 5, Nc)); ``demand_radps[m]`` is phi_dot_des(k+m)."""
         n_p = self.prediction_horizon
         # Columns: Ad^n b_steer, Ad^n b_demand, Ad^n x(k) for n = 0..Np.
-        powers = power_columns(model.ad, np.column_stack((model.b_steer, model.b_demand, state)), n_p)
+        columns = self._columns
+        columns[:, 0] = model.b_steer
+        columns[:, 1] = model.b_demand
+        columns[:, 2] = state
+        powers = power_columns(model.ad, columns, n_p)
         outputs = model.c @ powers  # C Ad^n [b_s, b_d, x], shape (Np+1, 5, 3)
-        # Output step response to a unit step of delta_f: C sum_{p<n} Ad^p b_s + d_s, n >= 1.
-        step = np.zeros((n_p + 1, 5))
-        step[1:] = np.cumsum(outputs[:-1, :, 0], axis=0) + model.d_steer
-        response = step[self._input_lag]  # (Np, Nc, 5); lag 0 rows are zero
-        free = outputs[1:, :, 2] + step[1:] * previous_steer_rad
         # Demand: z(k+i) += sum_{m<=i-1} C Ad^(i-1-m) b_demand w(k+m), a causal convolution.
         # As a product with the lower-triangular Toeplitz matrix of w: T[r, l] = w[r - l], l <= r.
-        padded = np.concatenate(([0.0], demand_radps))
-        free += padded[self._toeplitz_index] @ outputs[:n_p, :, 1]
-        free += np.outer(demand_radps, model.d_demand)
-        return free, np.ascontiguousarray(response.transpose(0, 2, 1))
+        padded = self._padded_demand
+        padded[1:] = demand_radps
+        demand_response = padded[self._toeplitz_index] @ outputs[:n_p, :, 1]
+        free = np.empty((n_p, outputs.shape[1]))
+        response = np.empty((n_p, outputs.shape[1], self.control_horizon))
+        _free_and_step_response(
+            outputs, model.d_steer, model.d_demand, previous_steer_rad, demand_radps, demand_response,
+            self._input_lag, free, response,
+        )
+        return free, response
+
+
+@njit(cache=True)
+def _free_and_step_response(
+    outputs: np.ndarray,
+    d_steer: np.ndarray,
+    d_demand: np.ndarray,
+    previous_steer_rad: float,
+    demand_radps: np.ndarray,
+    demand_response: np.ndarray,
+    input_lag: np.ndarray,
+    free: np.ndarray,
+    response: np.ndarray,
+) -> None:
+    """The rest of :meth:`Predictor.predict` from ``outputs = C Ad^n [b_s, b_d, x]``, into
+    ``free`` (Np, 5) and ``response`` (S, (Np, 5, Nc)).
+
+    Output step response to a unit step of delta_f: ``step[n] = C sum_{p<n} Ad^p b_s + d_s``
+    (n >= 1, a running sum), ``step[0] = 0``; ``S[i-1, :, j] = step[i - j]`` (zero for j > i-1,
+    the lag table's 0). Free response ``C Ad^i x(k) + step[i] u(k-1)``, plus the demand's
+    convolution ``demand_response`` and its feedthrough ``d_demand w(k+i-1)``.
+    """
+    n_p, n_out = free.shape
+    step = np.zeros((n_p + 1, n_out))
+    for o in range(n_out):
+        total = outputs[0, o, 0]
+        step[1, o] = total + d_steer[o]
+        for n in range(2, n_p + 1):
+            total = total + outputs[n - 1, o, 0]
+            step[n, o] = total + d_steer[o]
+    for i in range(n_p):
+        for o in range(n_out):
+            value = outputs[i + 1, o, 2] + step[i + 1, o] * previous_steer_rad
+            value = value + demand_response[i, o]
+            free[i, o] = value + demand_radps[i] * d_demand[o]
+            for j in range(response.shape[2]):
+                response[i, o, j] = step[input_lag[i, j], o]
 
 
 def reference_outputs(
@@ -319,7 +371,7 @@ def predict_state_over_delay(
     ad, bd = discretise_zoh(a, b, substep)
     mid_times = (np.arange(steps) + 0.5) * substep
     index = np.searchsorted(steer_change_times_s, mid_times, side="right") - 1
-    steer = np.asarray(steer_angles_rad, dtype=float)[np.clip(index, 0, None)]
+    steer = np.asarray(steer_angles_rad, dtype=float)[np.maximum(index, 0)]
     speed = max(vx_mps, 0.0)
     arc = arc_length_m + speed * mid_times
     curvature = np.interp(arc, path.s, path.curvature)

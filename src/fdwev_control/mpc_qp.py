@@ -20,10 +20,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import osqp
 import scipy.sparse as sparse
+from numba import njit
 
 from fdwev_common.lateral_model import LinearBicycle
 from fdwev_control.mpc_config import MpcConfig
@@ -49,6 +51,16 @@ CONSTRAINT_GROUPS = (
     "front_slip_angle",
 )
 
+#: The groups that bound a predicted output over i = 1..Np: the output (:data:`OUTPUT_NAMES`
+#: index) and whether the lower and the upper side is bounded, ``-b - free <= S dU <= b - free``
+#: (plus the slack column for the lateral deviation).
+OUTPUT_ROW_GROUPS: dict[str, tuple[int, bool, bool]] = {
+    "lateral_deviation_upper": (LATERAL_DEVIATION, False, True),
+    "lateral_deviation_lower": (LATERAL_DEVIATION, True, False),
+    "yaw_rate": (YAW_RATE, True, True),
+    "front_slip_angle": (FRONT_SLIP_ANGLE, True, True),
+}
+
 #: OSQP statuses whose solution is used; anything else falls back to the shifted plan.
 ACCEPTED_STATUSES = ("solved", "solved inaccurate")
 #: OSQP statuses that mean the hard problem has no solution (then the slack is freed).
@@ -67,6 +79,9 @@ OSQP_FIXED_SETTINGS: dict[str, object] = {
 #: is six decades below that of dU, and this rescaling halves the iterations of soft-problem
 #: ticks. (The hard problem keeps the scale 1: there it slowed ticks with binding |dy| rows.)
 SLACK_VARIABLE_SCALE = 100.0
+
+#: OSQP's infinity: bounds beyond it are clipped to it before they reach OSQP (as its wrapper does).
+_OSQP_INFTY = float(osqp.constant("OSQP_INFTY"))
 
 #: A constraint row counts as active within this fraction of its group's bound.
 ACTIVE_RELATIVE_TOLERANCE = 1.0e-4
@@ -129,15 +144,17 @@ class CondensedQp:
         """Groups with a row at its bound (within :data:`ACTIVE_RELATIVE_TOLERANCE` of the
         bound's size); the two lateral-deviation sides report as ``lateral_deviation``, and
         ``lateral_deviation_slack`` means eps > 0."""
-        z = np.append(np.asarray(input_changes, dtype=float), slack)
+        z = np.empty(self.constraint_matrix.shape[1])
+        z[:-1] = input_changes
+        z[-1] = slack
         values = self.constraint_matrix @ z
         tol = ACTIVE_RELATIVE_TOLERANCE * self.bound_scale
         at_bound = (values - self.lower <= tol) | (self.upper - values <= tol)
+        starts = [rows.start for rows in self.groups.values()]
+        group_at_bound = np.logical_or.reduceat(at_bound, starts)
         names: list[str] = []
-        for name, rows in self.groups.items():
-            if name == "lateral_deviation_slack":
-                continue
-            if at_bound[rows].any():
+        for name, hit in zip(self.groups, group_at_bound, strict=True):
+            if hit and name != "lateral_deviation_slack":
                 base = "lateral_deviation" if name.startswith("lateral_deviation") else name
                 if base not in names:
                     names.append(base)
@@ -179,6 +196,34 @@ def constraint_sparsity(prediction_horizon: int, control_horizon: int) -> np.nda
     return mask
 
 
+@njit(cache=True)
+def _set_output_rows(
+    a: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    response: np.ndarray,
+    free: np.ndarray,
+    groups: np.ndarray,
+    bounds: np.ndarray,
+) -> None:
+    """The rows of the :data:`OUTPUT_ROW_GROUPS`, in place: for each group ``(first row, output,
+    lower side, upper side)`` with bound b, row i - 1 of the group holds ``S[i-1, output, :]``
+    and the bounds ``-b - free[i-1, output]`` and ``b - free[i-1, output]`` on its bounded
+    sides (the unbounded side keeps the template's infinity)."""
+    n_p, _, n_c = response.shape
+    for group in range(groups.shape[0]):
+        start, output, has_lower, has_upper = groups[group]
+        bound = bounds[group]
+        for i in range(n_p):
+            row = start + i
+            for j in range(n_c):
+                a[row, j] = response[i, output, j]
+            if has_lower:
+                lower[row] = -bound - free[i, output]
+            if has_upper:
+                upper[row] = bound - free[i, output]
+
+
 class CondensedQpBuilder:
     """Builds each tick's :class:`CondensedQp` (model update included); static parts once."""
 
@@ -187,8 +232,6 @@ class CondensedQpBuilder:
         self.config = config
         n_p, n_c = config.prediction_horizon, config.control_horizon
         self.predictor = Predictor(n_p, n_c)
-        # Compiles (or loads from numba's cache) the ZOH kernel now rather than on the first tick.
-        build_error_model(bicycle, 10.0, 0.0, config.sample_time_s)
         self.groups = constraint_layout(n_p, n_c)
         rows = self.groups["front_slip_angle"].stop
         self._q_diag = np.tile(config.output_weights, n_p)
@@ -219,6 +262,22 @@ class CondensedQpBuilder:
             scale[g[name]] = max(config.max_lateral_deviation_m, 1.0e-3)
         scale[g["front_slip_angle"]] = config.max_front_slip_angle_rad
         self._scale = scale
+        # The output-bound groups: first row, predicted output, bound (the yaw rate's is set
+        # per tick), and which sides are bounded.
+        self._output_rows = np.array([
+            (g[name].start, output, lower_side, upper_side)
+            for name, (output, lower_side, upper_side) in OUTPUT_ROW_GROUPS.items()
+        ], dtype=np.int64)
+        output_bounds = {
+            "lateral_deviation_upper": config.max_lateral_deviation_m,
+            "lateral_deviation_lower": config.max_lateral_deviation_m,
+            "yaw_rate": math.nan,
+            "front_slip_angle": config.max_front_slip_angle_rad,
+        }
+        self._output_bounds = np.array([output_bounds[name] for name in OUTPUT_ROW_GROUPS])
+        self._yaw_rate_bound = list(OUTPUT_ROW_GROUPS).index("yaw_rate")
+        # Compiles (or loads from numba's cache) the numba kernels now rather than on the first tick.
+        self.build(np.zeros(4), 0.0, 10.0, 0.0, np.zeros(n_p))
 
     def build(
         self,
@@ -259,19 +318,10 @@ class CondensedQpBuilder:
         angle_bound = np.maximum(cfg.max_front_wheel_angle_rad, abs(previous_steer_rad) - self._rate_cumsum)
         lower[g["front_wheel_angle"]] = -angle_bound - previous_steer_rad
         upper[g["front_wheel_angle"]] = angle_bound - previous_steer_rad
-        dy_response = response[:, LATERAL_DEVIATION, :]
-        a[g["lateral_deviation_upper"], :n_c] = dy_response
-        a[g["lateral_deviation_lower"], :n_c] = dy_response
-        upper[g["lateral_deviation_upper"]] = cfg.max_lateral_deviation_m - free[:, LATERAL_DEVIATION]
-        lower[g["lateral_deviation_lower"]] = -cfg.max_lateral_deviation_m - free[:, LATERAL_DEVIATION]
         yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
-        a[g["yaw_rate"], :n_c] = response[:, YAW_RATE, :]
-        lower[g["yaw_rate"]] = -yaw_max - free[:, YAW_RATE]
-        upper[g["yaw_rate"]] = yaw_max - free[:, YAW_RATE]
-        slip_max = cfg.max_front_slip_angle_rad
-        a[g["front_slip_angle"], :n_c] = response[:, FRONT_SLIP_ANGLE, :]
-        lower[g["front_slip_angle"]] = -slip_max - free[:, FRONT_SLIP_ANGLE]
-        upper[g["front_slip_angle"]] = slip_max - free[:, FRONT_SLIP_ANGLE]
+        bounds = self._output_bounds
+        bounds[self._yaw_rate_bound] = yaw_max
+        _set_output_rows(a, lower, upper, response, free, self._output_rows, bounds)
         scale = self._scale.copy()
         scale[g["yaw_rate"]] = yaw_max
 
@@ -337,14 +387,25 @@ class OsqpCondensedSolver:
         self._a_mask = constraint_sparsity(n_p, n_c)
         self._p_mask = np.triu(np.ones((self._n, self._n), dtype=bool))
         self._p_mask[:n_c, n_c] = False  # dU and eps are not coupled in the cost
-        # Column-major positions of the non-zeros = CSC data order.
-        self._a_index = np.flatnonzero(self._a_mask.T)
+        # The non-zeros in CSC data order (column by column) as flat positions in the row-major
+        # dense matrices they are taken from: A from the QP's constraint matrix, P's dU block
+        # (its upper triangle) from N; P's last entry is the slack's own (n_c, n_c) entry.
+        a_rows, a_cols = np.nonzero(self._a_mask.T)[::-1]
+        self._a_take = a_rows * self._n + a_cols
         # CSC data positions of the slack column (the last column: the last entries).
-        self._slack_entries = slice(self._a_index.size - int(self._a_mask[:, n_c].sum()), None)
-        self._p_index = np.flatnonzero(self._p_mask.T)
-        self._p_dense = np.zeros((self._n, self._n))
+        self._slack_entries = slice(self._a_take.size - int(self._a_mask[:, n_c].sum()), None)
+        p_rows, p_cols = np.nonzero(self._p_mask[:n_c, :n_c].T)[::-1]
+        self._p_take = p_rows * n_c + p_cols
+        self._p_x = np.empty(self._p_take.size + 1)
         self._q = np.zeros(self._n)
+        rows = self._a_mask.shape[0]
+        self._l = np.empty(rows)
+        self._u = np.empty(rows)
         self._solver: osqp.OSQP | None = None
+        #: The OSQP wrapper's extension object, called directly on every solve after the setup:
+        #: the wrapper's update and solve add ~15 us per solve (OSQP_INFTY looked up through
+        #: importlib on each update, a namespace of every info field on each solve).
+        self._ext: Any = None
         self._warm: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
@@ -376,16 +437,15 @@ class OsqpCondensedSolver:
         n_c = self._n - 1
         q = self._q
         q[:n_c] = -self._cost_scale * qp.gradient_m
-        p = self._p_dense
-        p[:n_c, :n_c] = (2.0 * self._cost_scale) * qp.hessian_n
         slack_scale = SLACK_VARIABLE_SCALE if allow_slack else 1.0
-        p[n_c, n_c] = 2.0 * self._cost_scale * qp.slack_weight * slack_scale**2
-        p_x = p.ravel(order="F")[self._p_index]
-        a_x = qp.constraint_matrix.ravel(order="F")[self._a_index]
+        p_x = self._p_x
+        np.multiply(2.0 * self._cost_scale, qp.hessian_n.ravel()[self._p_take], out=p_x[:-1])
+        p_x[-1] = 2.0 * self._cost_scale * qp.slack_weight * slack_scale**2
+        a_x = qp.constraint_matrix.ravel()[self._a_take]
         a_x[self._slack_entries] *= slack_scale
-        upper = qp.upper
+        lower = np.maximum(qp.lower, -_OSQP_INFTY, out=self._l)
+        upper = np.minimum(qp.upper, _OSQP_INFTY, out=self._u)
         if not allow_slack:
-            upper = upper.copy()
             upper[self._slack_row] = 0.0
         if self._solver is None:
             cfg = self.config
@@ -397,19 +457,22 @@ class OsqpCondensedSolver:
                 settings["time_limit"] = cfg.solver_time_limit_s
             self._solver = osqp.OSQP()
             self._solver.setup(
-                self._csc(self._p_mask, p_x), q, self._csc(self._a_mask, a_x), qp.lower, upper, **settings
+                self._csc(self._p_mask, p_x.copy()), q, self._csc(self._a_mask, a_x), lower, upper, **settings
             )
+            self._ext = self._solver._solver
         else:
-            self._solver.update(q=q, l=qp.lower, u=upper, Px=p_x, Ax=a_x)
+            self._ext.update_data_vec(q=q, l=lower, u=upper)
+            self._ext.update_data_mat(P_x=p_x, P_i=None, A_x=a_x, A_i=None)
         if self._warm is not None:
             # From the last accepted solution (OSQP would otherwise start from a failed iterate).
             x_warm = self._warm[0].copy()
             x_warm[n_c] /= slack_scale  # stored in metres
-            self._solver.warm_start(x=x_warm, y=self._warm[1])
-        result = self._solver.solve(raise_error=False)
-        status = str(result.info.status)
-        primal = np.array(result.x, dtype=float)
-        dual = np.array(result.y, dtype=float)
+            self._ext.warm_start(x=x_warm, y=self._warm[1])
+        self._ext.solve()
+        info = self._ext.info
+        status = str(info.status)
+        primal = np.array(self._ext.solution.x, dtype=float)
+        dual = np.array(self._ext.solution.y, dtype=float)
         accepted = status in ACCEPTED_STATUSES and bool(np.all(np.isfinite(primal)))
         if accepted:
             primal[n_c] *= slack_scale
@@ -419,4 +482,4 @@ class OsqpCondensedSolver:
             objective = qp.objective(du, slack)
         else:
             du, slack, objective = np.zeros(n_c), 0.0, math.nan
-        return QpSolution(status, accepted, du, slack, int(result.info.iter), objective, primal, dual)
+        return QpSolution(status, accepted, du, slack, int(info.iter), objective, primal, dual)
