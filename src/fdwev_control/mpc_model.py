@@ -13,7 +13,10 @@ with numba as plain loops) rather than by ``scipy.linalg.expm``: on the 2-core t
 under load, scipy's call, which goes through scipy's own multi-threaded OpenBLAS, stalled for
 4-12 ms on about one call in ten, and even unloaded it takes ~12 us against ~2 us here.
 Roll-outs use repeated doubling of batched products instead of Python loops over steps
-(:func:`power_columns`).
+(:func:`power_columns`). The matrix products stay numpy's (so their rounding is numpy's and
+BLAS's); the element-wise glue around them, many small numpy calls each costing more in
+overhead than in arithmetic, is compiled (:func:`_free_and_step_response`) with the same
+operations in the same order, so the results are bit for bit those of the numpy expressions.
 
 Output timing: ``z(k+i) = C x(k+i) + D u(k+i-1)`` for i = 1..Np, i.e. the feedthrough uses the
 input held over the interval that ends at sample k+i (the left limit of the held input), so the
@@ -254,7 +257,7 @@ class Predictor:
         free = np.empty((n_p, outputs.shape[1]))
         response = np.empty((n_p, outputs.shape[1], self.control_horizon))
         _free_and_step_response(
-            outputs, model.d_steer, model.d_demand, previous_steer_rad, demand_radps, demand_response,
+            outputs, model.d_steer, model.d_demand, float(previous_steer_rad), demand_radps, demand_response,
             self._input_lag, free, response,
         )
         return free, response
