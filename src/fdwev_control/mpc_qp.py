@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import osqp
@@ -402,10 +401,6 @@ class OsqpCondensedSolver:
         self._l = np.empty(rows)
         self._u = np.empty(rows)
         self._solver: osqp.OSQP | None = None
-        #: The OSQP wrapper's extension object, called directly on every solve after the setup:
-        #: the wrapper's update and solve add ~15 us per solve (OSQP_INFTY looked up through
-        #: importlib on each update, a namespace of every info field on each solve).
-        self._ext: Any = None
         self._warm: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
@@ -459,20 +454,20 @@ class OsqpCondensedSolver:
             self._solver.setup(
                 self._csc(self._p_mask, p_x.copy()), q, self._csc(self._a_mask, a_x), lower, upper, **settings
             )
-            self._ext = self._solver._solver
         else:
-            self._ext.update_data_vec(q=q, l=lower, u=upper)
-            self._ext.update_data_mat(P_x=p_x, P_i=None, A_x=a_x, A_i=None)
+            # osqp's public wrapper, although calling its extension object directly would save
+            # about 15 us a solve: the wrapper is the interface that survives osqp upgrades.
+            self._solver.update(q=q, l=lower, u=upper, Px=p_x, Ax=a_x)
         if self._warm is not None:
             # From the last accepted solution (OSQP would otherwise start from a failed iterate).
             x_warm = self._warm[0].copy()
             x_warm[n_c] /= slack_scale  # stored in metres
-            self._ext.warm_start(x=x_warm, y=self._warm[1])
-        self._ext.solve()
-        info = self._ext.info
+            self._solver.warm_start(x=x_warm, y=self._warm[1])
+        result = self._solver.solve(raise_error=False)
+        info = result.info
         status = str(info.status)
-        primal = np.array(self._ext.solution.x, dtype=float)
-        dual = np.array(self._ext.solution.y, dtype=float)
+        primal = np.array(result.x, dtype=float)
+        dual = np.array(result.y, dtype=float)
         accepted = status in ACCEPTED_STATUSES and bool(np.all(np.isfinite(primal)))
         if accepted:
             primal[n_c] *= slack_scale
