@@ -1,6 +1,6 @@
 """The full multi-process graph: goal, no collision and the paper's deviation bound on the park;
-on the short scenario a live controller swap, determinism (also between separate processes and
-one composed process), and a bag that matches what the graph published."""
+on the short scenario a live controller swap, a goal changed mid-run, determinism (also between
+separate processes and one composed process), and a bag that matches what the graph published."""
 
 from __future__ import annotations
 
@@ -12,9 +12,10 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
+from fdwev_common.scenario import load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_tools.launch import GraphRun, run_graph, run_name
-from fdwev_tools.metrics import compute_metrics
+from fdwev_tools.metrics import compute_metrics, lateral_deviation_series
 from fdwev_tools.run_data import load_run
 
 #: The park of the demo for the accuracy check, the short scenario for the graph's mechanics.
@@ -139,3 +140,46 @@ def test_controller_swap_mid_run_keeps_the_command_continuous(tmp_path: Path) ->
     rate_limit = load_vehicle_params().steering_actuator.rate_limit_radps
     steps = np.abs(np.diff(angle)) / np.maximum(np.diff(t), 1e-6)
     assert float(steps.max()) <= rate_limit * 1.001 + 1e-9, math.degrees(float(steps.max()))
+
+
+def test_a_goal_sent_mid_run_is_driven_to_from_where_the_car_is(tmp_path: Path) -> None:
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+
+    new_goal = (52.0, 10.0)  # the short scenario's goal is (52, 15)
+    run = GraphRun(SCENARIO, "mpc", 30.0, tmp_path, single_process=True)
+    goal_pub = run.node.create_publisher(PoseStamped, "/planning/goal", 10)
+    odometry: list[tuple[float, float, float, float]] = []
+    run.node.create_subscription(
+        Odometry, "/vehicle/odom",
+        lambda m: odometry.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.pose.pose.position.x,
+                                   m.pose.pose.position.y, m.twist.twist.linear.x)),
+        100,
+    )
+    sent_at_s: float | None = None
+    try:
+        while run.poll() is None:
+            if not odometry:
+                continue
+            t, x, y, v = odometry[-1]
+            if sent_at_s is None and t > SWAP_AT_SIM_S:
+                goal = PoseStamped()
+                goal.header.frame_id = "map"
+                goal.pose.position.x, goal.pose.position.y = new_goal
+                goal.pose.orientation.w = 1.0
+                goal_pub.publish(goal)
+                sent_at_s = t
+            if (math.dist((x, y), new_goal) < 1.5 and abs(v) < 0.05) or t > 30.0:
+                break
+        contacts = run.watcher.values.get("contacts")
+    finally:
+        run.stop(finished=True)
+    assert sent_at_s is not None
+    assert math.dist(odometry[-1][1:3], new_goal) < 1.5, odometry[-1]
+    assert contacts == "0"
+    data = load_run(tmp_path / run_name("mpc", 30.0))
+    assert data.message_counts["/planning/trajectory"] == 2
+    start = load_scenario(SCENARIO).start
+    assert math.dist((data.trajectory.x[0], data.trajectory.y[0]), (start.x_m, start.y_m)) > 5.0
+    stamps, deviation = lateral_deviation_series(data)
+    assert float(np.max(np.abs(deviation[stamps > sent_at_s + 0.2]))) <= DEVIATION_BOUND_M

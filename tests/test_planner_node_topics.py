@@ -125,3 +125,39 @@ def test_parameters_are_declared_checked_and_replan(ros_graph) -> None:
     assert node.set_parameters([Parameter("set_speed_kmh", value=20.0)])[0].successful
     ros_graph.spin_until(lambda: len(listener.trajectories) > 1, 10.0, "replanned trajectory")
     assert max(trajectory_from_msg(listener.trajectories[-1]).speed) <= 20.0 / 3.6 + 1e-9
+
+
+def test_a_goal_sent_mid_run_is_planned_from_the_vehicle_pose_and_speed(ros_graph, node_process) -> None:
+    from nav_msgs.msg import Odometry
+
+    node_process("fdwev_planning.planner_node", ["-p", "scenario:=short", "-p", "set_speed_kmh:=30.0"])
+    probe = ros_graph.node("replan_probe")
+    listener = Listener(probe)
+    ros_graph.spin_until(lambda: listener.trajectories, 20.0, "the start-up plan")
+    first = trajectory_from_msg(listener.trajectories[-1])
+    # The vehicle 20 m along the first path, 0.3 m to its left, at 7 m/s.
+    point = first.point_at(20.0)
+    x = point.x_m - 0.3 * math.sin(point.yaw_rad)
+    y = point.y_m + 0.3 * math.cos(point.yaw_rad)
+    odom = Odometry()
+    odom.header.frame_id, odom.child_frame_id = "map", "base_link"
+    odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+    odom.pose.pose.orientation.z = math.sin(0.5 * point.yaw_rad)
+    odom.pose.pose.orientation.w = math.cos(0.5 * point.yaw_rad)
+    odom.twist.twist.linear.x = 7.0
+    odom_pub = probe.create_publisher(Odometry, "/vehicle/odom", 10)
+    goal_pub = probe.create_publisher(PoseStamped, "/planning/goal", 10)
+    ros_graph.spin_until(
+        lambda: odom_pub.get_subscription_count() > 0 and goal_pub.get_subscription_count() > 0,
+        10.0, "planner subscriptions",
+    )
+    odom_pub.publish(odom)
+    ros_graph.spin_for(1.0)  # the planner keeps it; a goal on another topic must not overtake it
+    count = len(listener.trajectories)
+    goal_pub.publish(_goal(52.0, 10.0))
+    ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "replanned trajectory")
+    replanned = trajectory_from_msg(listener.trajectories[-1])
+    assert math.dist((replanned.x[0], replanned.y[0]), (x, y)) < 1e-6  # starts at the vehicle
+    assert replanned.speed[0] == pytest.approx(7.0)  # from the vehicle's speed, not the scenario's
+    assert math.dist((replanned.x[-1], replanned.y[-1]), (52.0, 10.0)) < 1e-6
+    assert replanned.length_m < first.length_m - 15.0

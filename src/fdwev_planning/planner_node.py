@@ -15,9 +15,12 @@ Topics (planner outputs are reliable + transient local, depth 1, so late joiners
   ``/planning/obstacle_updates`` (fdwev_msgs/ObstacleArray: replace the obstacle set, replan).
 
 Replans also after a parameter change. A failed plan is reported on /diagnostics (ERROR, with
-the reason) and the last valid path stays published. Replans start from the scenario's start
-pose: the node does not subscribe to odometry, so it never counts towards the sim's start-up
-subscriber quorum (docs/ARCHITECTURE.md).
+the reason) and the last valid path stays published. The start-up plan starts at the scenario's
+start pose; later plans start where the vehicle is: with ``replan_from_odometry`` (default) the
+node keeps the latest ``/vehicle/odom`` (nav_msgs/Odometry) and replans from its pose and
+forward speed, so a goal sent mid-run gives a path from the car, not from the start. That
+subscription counts towards the lockstep sim's start-up quorum, which the launcher accounts for
+(docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
@@ -29,14 +32,14 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import Obstacle, ObstacleArray, ReferenceTrajectory
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fdwev_common.node_params import ParameterSet, ParamSpec
 from fdwev_common.node_runtime import run_node
-from fdwev_common.node_support import config_from_values, config_specs, diagnostic
-from fdwev_common.qos import LATCHED_QOS
+from fdwev_common.node_support import config_from_values, config_specs, diagnostic, planar_odometry
+from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_msgs_py.conversions import trajectory_to_msg
@@ -102,6 +105,8 @@ def _node_specs() -> list[ParamSpec]:
         ParamSpec("set_speed_kmh", 0.0, "set speed V_set; 0 takes the scenario's [km/h]", 0.0, 200.0),
         ParamSpec("vehicle_file", "", "vehicle parameter file; empty: config/vehicle.yaml"),
         ParamSpec("frame_id", "map", "frame of the published path and obstacles"),
+        ParamSpec("replan_from_odometry", True, "replans start at the latest /vehicle/odom pose and "
+                  "speed (false: at the scenario's start)", read_only=True),
         ParamSpec("apf.method", ApfConfig().method, "APF variant", choices=METHODS),
     ]
     specs += config_specs(ApfConfig, APF_PARAM_DOCS, "apf")
@@ -152,6 +157,10 @@ class PlannerNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(PoseStamped, "/planning/goal", self._on_goal, 10)
         self.create_subscription(ObstacleArray, "/planning/obstacle_updates", self._on_obstacles, 10)
+        self._odometry: Odometry | None = None
+        if self._params["replan_from_odometry"]:
+            # Only kept: converted when a replan needs it.
+            self.create_subscription(Odometry, "/vehicle/odom", self._on_odometry, STREAM_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
         self._replan("start-up")
 
@@ -175,6 +184,9 @@ class PlannerNode(Node):
         self._params.values.update(changes)
         self._replan("parameter change: " + ", ".join(sorted(changes)))
         return None
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        self._odometry = msg
 
     def _on_goal(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
@@ -208,12 +220,27 @@ class PlannerNode(Node):
     def _current_obstacles(self) -> tuple[CircleObstacle, ...]:
         return self._scenario.obstacles if self._obstacles is None else self._obstacles
 
+    def _vehicle_start(self) -> tuple[Pose2D, float] | None:
+        """The latest odometry as a start pose and forward speed, or None (none yet, or bad)."""
+        if self._odometry is None:
+            return None
+        try:
+            odom = planar_odometry(self._odometry)
+        except ValueError as exc:
+            self._report_bad_input(f"latest /vehicle/odom unusable ({exc}); planning from the scenario start")
+            return None
+        return Pose2D(odom.x_m, odom.y_m, odom.yaw_rad), max(odom.vx_mps, 0.0)
+
     def _replan(self, why: str) -> None:
         set_speed = self._params["set_speed_kmh"] or None
+        start = self._vehicle_start()
         result = plan(
             self._scenario, self._vehicle, self._config,
             set_speed_kmh=set_speed, goal=self._goal, obstacles=self._current_obstacles(),
+            start=None if start is None else start[0], initial_speed_mps=None if start is None else start[1],
         )
+        if start is not None:
+            why += f", from the vehicle at ({start[0].x_m:.2f}, {start[0].y_m:.2f})"
         self._plans += 1
         self._last_result = result
         self._publish_obstacles()
