@@ -50,8 +50,10 @@ def _goal(x: float, y: float) -> PoseStamped:
 
 
 def test_late_joiner_gets_the_plan_and_goals_replan_or_fail_cleanly(ros_graph, node_process) -> None:
+    # No sim here: a replan waits odometry_wait_s for odometry, then plans from the scenario start.
     planner = node_process(
-        "fdwev_planning.planner_node", ["-p", "scenario:=short", "-p", "set_speed_kmh:=30.0"]
+        "fdwev_planning.planner_node",
+        ["-p", "scenario:=short", "-p", "set_speed_kmh:=30.0", "-p", "odometry_wait_s:=0.3"],
     )
     probe = ros_graph.node("planner_probe")
     # Wait for the node to be up, then join late: the latched outputs must still arrive.
@@ -93,6 +95,9 @@ def test_late_joiner_gets_the_plan_and_goals_replan_or_fail_cleanly(ros_graph, n
     replanned = trajectory_from_msg(listener.trajectories[-1])
     assert math.dist((replanned.x[-1], replanned.y[-1]), new_goal) < 1e-6
     assert math.dist((replanned.x[-1], replanned.y[-1]), (first.x[-1], first.y[-1])) > 1.0
+    assert math.dist((replanned.x[0], replanned.y[0]), (first.x[0], first.y[0])) < 1e-6
+    assert "no /vehicle/odom within odometry_wait_s (0.3 s): planning from the scenario's start" in (
+        planner.output())
     ros_graph.spin_until(lambda: listener.statuses[-1].level == DiagnosticStatus.OK, 10.0,
                          "the OK status after the replan")
 
@@ -106,6 +111,7 @@ def test_late_joiner_gets_the_plan_and_goals_replan_or_fail_cleanly(ros_graph, n
 def test_parameters_are_declared_checked_and_replan(ros_graph) -> None:
     node = ros_graph.add(PlannerNode(context=ros_graph.context, parameter_overrides=[
         Parameter("scenario", value="short"),
+        Parameter("odometry_wait_s", value=0.2),  # no sim here: replans soon from the start
     ]))
     for name in ("apf.repulsive_gain", "apf.influence_range_m", "apf.step_m", "apf.goal_tolerance_m",
                  "speed.curve_speed_factor", "speed.max_deceleration_mps2", "smoothing.window_points",
@@ -147,17 +153,25 @@ def test_a_goal_sent_mid_run_is_planned_from_the_vehicle_pose_and_speed(ros_grap
     odom.twist.twist.linear.x = 7.0
     odom_pub = probe.create_publisher(Odometry, "/vehicle/odom", 10)
     goal_pub = probe.create_publisher(PoseStamped, "/planning/goal", 10)
-    ros_graph.spin_until(
-        lambda: odom_pub.get_subscription_count() > 0 and goal_pub.get_subscription_count() > 0,
-        10.0, "planner subscriptions",
-    )
-    odom_pub.publish(odom)
-    ros_graph.spin_for(1.0)  # the planner keeps it; a goal on another topic must not overtake it
+    ros_graph.spin_until(lambda: goal_pub.get_subscription_count() > 0, 10.0, "goal subscription")
+    assert odom_pub.get_subscription_count() == 0  # no odometry callback until a replan is asked for
     count = len(listener.trajectories)
     goal_pub.publish(_goal(52.0, 10.0))
+    # The goal makes the planner subscribe to odometry and wait for the car's pose.
+    ros_graph.spin_until(lambda: odom_pub.get_subscription_count() > 0, 10.0, "odometry subscription")
+    assert len(listener.trajectories) == count
+    odom_pub.publish(odom)
     ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "replanned trajectory")
     replanned = trajectory_from_msg(listener.trajectories[-1])
     assert math.dist((replanned.x[0], replanned.y[0]), (x, y)) < 1e-6  # starts at the vehicle
     assert replanned.speed[0] == pytest.approx(7.0)  # from the vehicle's speed, not the scenario's
     assert math.dist((replanned.x[-1], replanned.y[-1]), (52.0, 10.0)) < 1e-6
     assert replanned.length_m < first.length_m - 15.0
+    # Later replans use the pose at hand at once: the obstacle update plans from the same pose.
+    count = len(listener.trajectories)
+    updates = probe.create_publisher(ObstacleArray, "/planning/obstacle_updates", 10)
+    ros_graph.spin_until(lambda: updates.get_subscription_count() > 0, 10.0, "obstacle subscription")
+    updates.publish(ObstacleArray())
+    ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "second replan")
+    again = trajectory_from_msg(listener.trajectories[-1])
+    assert math.dist((again.x[0], again.y[0]), (x, y)) < 1e-6

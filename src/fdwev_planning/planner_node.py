@@ -16,11 +16,13 @@ Topics (planner outputs are reliable + transient local, depth 1, so late joiners
 
 Replans also after a parameter change. A failed plan is reported on /diagnostics (ERROR, with
 the reason) and the last valid path stays published. The start-up plan starts at the scenario's
-start pose; later plans start where the vehicle is: with ``replan_from_odometry`` (default) the
-node keeps the latest ``/vehicle/odom`` (nav_msgs/Odometry) and replans from its pose and
-forward speed, so a goal sent mid-run gives a path from the car, not from the start. That
-subscription counts towards the lockstep sim's start-up quorum, which the launcher accounts for
-(docs/ARCHITECTURE.md).
+start pose; later plans start where the vehicle is. With ``replan_from_odometry`` (default) the
+first replan request subscribes to ``/vehicle/odom`` (nav_msgs/Odometry) and plans once its
+first sample is in (or after ``odometry_wait_s`` of wall time without one: from the scenario's
+start, with a warning); from then on the node keeps the latest sample and replans at once from
+its pose and forward speed. So a goal sent mid-run gives a path from the car, and a run without
+replans costs no odometry callback in the planner nor a place in the lockstep sim's start-up
+subscriber quorum (docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fdwev_msgs.msg import Obstacle, ObstacleArray, ReferenceTrajectory
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -107,6 +110,8 @@ def _node_specs() -> list[ParamSpec]:
         ParamSpec("frame_id", "map", "frame of the published path and obstacles"),
         ParamSpec("replan_from_odometry", True, "replans start at the latest /vehicle/odom pose and "
                   "speed (false: at the scenario's start)", read_only=True),
+        ParamSpec("odometry_wait_s", 2.0, "wall time a first replan waits for /vehicle/odom before it "
+                  "plans from the scenario's start [s]", 0.0, 60.0),
         ParamSpec("apf.method", ApfConfig().method, "APF variant", choices=METHODS),
     ]
     specs += config_specs(ApfConfig, APF_PARAM_DOCS, "apf")
@@ -157,10 +162,11 @@ class PlannerNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(PoseStamped, "/planning/goal", self._on_goal, 10)
         self.create_subscription(ObstacleArray, "/planning/obstacle_updates", self._on_obstacles, 10)
+        # Replans from the car (module docstring): subscribed on the first replan request.
         self._odometry: Odometry | None = None
-        if self._params["replan_from_odometry"]:
-            # Only kept: converted when a replan needs it.
-            self.create_subscription(Odometry, "/vehicle/odom", self._on_odometry, STREAM_QOS)
+        self._odometry_subscription: Any = None
+        self._odometry_timer: Any = None
+        self._pending_replan: str | None = None
         self.create_timer(1.0, self._publish_diagnostics)
         self._replan("start-up")
 
@@ -182,11 +188,44 @@ class PlannerNode(Node):
             self._vehicle = vehicle
         # Replan once the new values are stored (the callback runs before they are).
         self._params.values.update(changes)
-        self._replan("parameter change: " + ", ".join(sorted(changes)))
+        self._request_replan("parameter change: " + ", ".join(sorted(changes)))
         return None
 
     def _on_odometry(self, msg: Odometry) -> None:
-        self._odometry = msg
+        self._odometry = msg  # only kept: converted when a replan needs it
+        if self._pending_replan is not None:
+            self._replan_pending()
+
+    def _on_odometry_wait_over(self) -> None:
+        self.get_logger().warning(
+            f"no /vehicle/odom within odometry_wait_s ({self._params['odometry_wait_s']:g} s): planning "
+            "from the scenario's start"
+        )
+        self._replan_pending()
+
+    def _replan_pending(self) -> None:
+        if self._odometry_timer is not None:
+            self.destroy_timer(self._odometry_timer)
+            self._odometry_timer = None
+        why, self._pending_replan = self._pending_replan, None
+        if why is not None:
+            self._replan(why)
+
+    def _request_replan(self, why: str) -> None:
+        """Replan now, or once the vehicle's pose is known (module docstring)."""
+        if not self._params["replan_from_odometry"] or self._odometry is not None:
+            self._replan(why)
+            return
+        self._pending_replan = why if self._pending_replan is None else f"{self._pending_replan}; {why}"
+        if self._odometry_subscription is None:
+            self._odometry_subscription = self.create_subscription(
+                Odometry, "/vehicle/odom", self._on_odometry, STREAM_QOS
+            )
+        if self._odometry_timer is None:
+            self._odometry_timer = self.create_timer(
+                self._params["odometry_wait_s"], self._on_odometry_wait_over,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),  # wall time: sim time may stand still
+            )
 
     def _on_goal(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
@@ -201,7 +240,7 @@ class PlannerNode(Node):
             return
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         self._goal = Pose2D(p.x, p.y, yaw)
-        self._replan(f"new goal ({p.x:.2f}, {p.y:.2f})")
+        self._request_replan(f"new goal ({p.x:.2f}, {p.y:.2f})")
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
         obstacles = []
@@ -214,7 +253,7 @@ class PlannerNode(Node):
                 return
             obstacles.append(CircleObstacle(o.id or f"obstacle_{i}", o.x_m, o.y_m, o.radius_m))
         self._obstacles = tuple(obstacles)
-        self._replan(f"{len(obstacles)} new obstacles")
+        self._request_replan(f"{len(obstacles)} new obstacles")
 
     # -- planning --------------------------------------------------------------------------------
     def _current_obstacles(self) -> tuple[CircleObstacle, ...]:

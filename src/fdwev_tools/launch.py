@@ -83,17 +83,13 @@ def write_run_params(
     """
     with open(base_file, encoding="utf-8") as f:
         base = yaml.safe_load(f) or {}
-    planner_base = (base.get("planner") or {}).get("ros__parameters", {})
-    # Every odometry subscriber must be matched before the first sample: preview, tracker,
-    # chassis, the recorder (if any) and the planner (if it replans from odometry); counting
-    # one short would let the sim start as soon as the others but one are matched.
-    odometry_subscribers = 3 + int(bag_path is not None) + int(planner_base.get("replan_from_odometry", True))
     overrides: dict[str, dict[str, Any]] = {
         "/**": {"use_sim_time": True},
         "sim": {
             "scenario": scenario,
             "mode": "realtime" if realtime else "lockstep",
-            "min_odometry_subscribers": odometry_subscribers,
+            # preview, tracker, chassis (+ recorder) must all see the first odometry sample.
+            "min_odometry_subscribers": 4 if bag_path is not None else 3,
             "use_sim_time": False,  # the sim is the clock
         },
         "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
