@@ -141,7 +141,7 @@ def test_a_goal_sent_mid_run_is_planned_from_the_vehicle_pose_and_speed(ros_grap
     listener = Listener(probe)
     ros_graph.spin_until(lambda: listener.trajectories, 20.0, "the start-up plan")
     first = trajectory_from_msg(listener.trajectories[-1])
-    # The vehicle 20 m along the first path, 0.3 m to its left, at 7 m/s.
+    # The vehicle 20 m along the first path, 0.3 m to its left, at 6 m/s (the scenario starts at 5).
     point = first.point_at(20.0)
     x = point.x_m - 0.3 * math.sin(point.yaw_rad)
     y = point.y_m + 0.3 * math.cos(point.yaw_rad)
@@ -150,7 +150,7 @@ def test_a_goal_sent_mid_run_is_planned_from_the_vehicle_pose_and_speed(ros_grap
     odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
     odom.pose.pose.orientation.z = math.sin(0.5 * point.yaw_rad)
     odom.pose.pose.orientation.w = math.cos(0.5 * point.yaw_rad)
-    odom.twist.twist.linear.x = 7.0
+    odom.twist.twist.linear.x = 6.0
     odom_pub = probe.create_publisher(Odometry, "/vehicle/odom", 10)
     goal_pub = probe.create_publisher(PoseStamped, "/planning/goal", 10)
     ros_graph.spin_until(lambda: goal_pub.get_subscription_count() > 0, 10.0, "goal subscription")
@@ -164,7 +164,7 @@ def test_a_goal_sent_mid_run_is_planned_from_the_vehicle_pose_and_speed(ros_grap
     ros_graph.spin_until(lambda: len(listener.trajectories) > count, 10.0, "replanned trajectory")
     replanned = trajectory_from_msg(listener.trajectories[-1])
     assert math.dist((replanned.x[0], replanned.y[0]), (x, y)) < 1e-6  # starts at the vehicle
-    assert replanned.speed[0] == pytest.approx(7.0)  # from the vehicle's speed, not the scenario's
+    assert replanned.speed[0] == pytest.approx(6.0)  # from the vehicle's speed, not the scenario's
     assert math.dist((replanned.x[-1], replanned.y[-1]), (52.0, 10.0)) < 1e-6
     assert replanned.length_m < first.length_m - 15.0
     # Later replans use the pose at hand at once: the obstacle update plans from the same pose.

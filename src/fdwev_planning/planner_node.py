@@ -84,8 +84,8 @@ SPEED_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "max_deceleration_mps2": ("deceleration limit of the backward pass [m/s^2]", 1e-3, 20.0),
     "min_start_speed_mps": ("reference speed of the first point from standstill [m/s]", 1e-3, 50.0),
     "max_front_wheel_rate_radps": (
-        "front-wheel rate budget of the speed limit V <= rate / (L |dkappa/ds|) (paper's MPC: 0.47 deg "
-        "per 0.05 s) [rad/s]", 1e-4, 10.0,
+        "front-wheel rate budget of the speed limit V <= rate / (L |dkappa/ds|); default 0.6 of the "
+        "paper's MPC rate of 0.47 deg per 0.05 s, the rest left to feedback [rad/s]", 1e-4, 10.0,
     ),
 }
 PLANNER_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {

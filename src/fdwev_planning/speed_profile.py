@@ -18,11 +18,16 @@ Point-wise limits at each path point, with curvature kappa (radius R = 1/|kappa|
 * front-wheel-rate limit (an addition to the paper's limits): a path whose curvature changes
   along the arc asks the front wheels to turn at ``d delta/dt = L |d kappa/ds| V`` (kinematic
   steering ``delta = L kappa``, differentiated along the path at speed V), so
-  ``V <= rate / (L |d kappa/ds|)``. The default rate is the kinematic consequence of the MPC's
+  ``V <= rate / (L |d kappa/ds|)``. The actuator's rate is the kinematic consequence of the MPC's
   rate constraint (paper, section 4.2: ``|Delta delta_f| <= 0.47 deg`` per 0.05 s control step,
   9.4 deg/s): faster than that, no controller within the paper's actuator limits can follow the
-  path, however small its curvature. ``d kappa/ds`` is the central difference of the sampled
-  curvature (one-sided at the ends).
+  path, however small its curvature. The profile plans with ``FRONT_WHEEL_RATE_SHARE`` (0.6) of
+  it and leaves the rest to the controller's feedback, as lambda_d leaves tyre force in reserve:
+  with the whole rate, the steering saturated its rate through the park's right-hand bend entry
+  and the lateral acceleration overshot the plan by about 18 % after it; with 0.6, CC at 30 and
+  50 km/h and MPC at 30 km/h stay within the planner's lateral limit, at about 10 % more time
+  (``scripts/sweep_param planner speed.max_front_wheel_rate_radps ...`` prints the trade-off).
+  ``d kappa/ds`` is the central difference of the sampled curvature (one-sided at the ends).
 
 ``V_ref = min(V_set, limits)``; then a forward pass (``v_{i+1}^2 <= v_i^2 + 2 a_max ds``) from
 the start speed and a backward pass (``v_i^2 <= v_{i+1}^2 + 2 d_max ds``) from 0 at the goal, so
@@ -46,6 +51,8 @@ LIMIT_NAMES = (
 
 #: The MPC's front-wheel-angle increment limit per control step (paper, section 4.2) as a rate.
 PAPER_FRONT_WHEEL_RATE_RADPS = math.radians(0.47) / 0.05
+#: Share of that rate the speed profile plans with; the rest is the feedback's (module docstring).
+FRONT_WHEEL_RATE_SHARE = 0.6
 
 
 @dataclass(frozen=True)
@@ -61,9 +68,9 @@ class SpeedProfileConfig:
     #: Reference speed of the first point when the scenario starts at (near) standstill, so a
     #: speed loop that follows the reference at the vehicle's position gets it moving [m/s].
     min_start_speed_mps: float = 1.0
-    #: Front-wheel rate budget of the front-wheel-rate limit: the paper's 0.47 deg per 0.05 s
-    #: MPC step (9.4 deg/s, 0.164 rad/s) [rad/s].
-    max_front_wheel_rate_radps: float = PAPER_FRONT_WHEEL_RATE_RADPS
+    #: Front-wheel rate budget of the front-wheel-rate limit: FRONT_WHEEL_RATE_SHARE of the
+    #: paper's 0.47 deg per 0.05 s MPC step (9.4 deg/s, 0.164 rad/s), i.e. 0.098 rad/s [rad/s].
+    max_front_wheel_rate_radps: float = FRONT_WHEEL_RATE_SHARE * PAPER_FRONT_WHEEL_RATE_RADPS
 
     def validate(self) -> None:
         for name in (
@@ -89,6 +96,12 @@ class SpeedProfile:
     binding_limit: np.ndarray
     #: Indices of points with |kappa| > 1 / R_min (not drivable at any speed).
     infeasible_points: np.ndarray
+
+
+def lateral_acceleration_limit_mps2(mu: float, curve_speed_factor: float) -> float:
+    """The lateral acceleration the curve speed limit plans for: (lambda_d V)^2 kappa with
+    V^2 = g mu / kappa gives lambda_d^2 mu g (paper, section 3.3)."""
+    return curve_speed_factor**2 * mu * GRAVITY_MPS2
 
 
 def curve_speed_limit(curvature_1pm: np.ndarray, mu: float, curve_speed_factor: float) -> np.ndarray:

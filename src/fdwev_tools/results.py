@@ -13,6 +13,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from fdwev_common.scenario import load_scenario
+from fdwev_common.vehicle_params import GRAVITY_MPS2
+from fdwev_planning.speed_profile import SpeedProfileConfig, lateral_acceleration_limit_mps2
 from fdwev_tools.demo import PAPER_MAX_DEVIATION_M, comparison_markdown
 from fdwev_tools.launch import run_name
 
@@ -30,6 +33,8 @@ def _commit() -> str:
 
 def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
     """The Markdown of docs/RESULTS.md."""
+    mu = load_scenario(scenario).road_adhesion_mu
+    lateral_limit = lateral_acceleration_limit_mps2(mu, SpeedProfileConfig().curve_speed_factor)
     lines = [
         "# Results",
         "",
@@ -43,6 +48,9 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "",
         comparison_markdown(rows, scenario).split("\n", 2)[2],
         "## Against the paper's targets",
+        "",
+        f"The planner's lateral limit is lambda_d^2 mu g = {lateral_limit:.2f} m/s^2 (lambda_d "
+        f"{SpeedProfileConfig().curve_speed_factor}, mu {mu}, the defaults the demo runs with).",
         "",
     ]
     for r in rows:
@@ -58,8 +66,12 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         verdict.append("no collision" if r["collisions"] == 0 else f"**{r['collisions']} collisions**")
         lat, planned = r["max_abs_lateral_accel_mps2"], r["planned_max_lateral_accel_mps2"]
         verdict.append(
-            f"max |a_y| {lat:.2f} m/s^2 vs the planned profile's {planned:.2f} m/s^2"
-            + ("" if lat <= planned * 1.1 else " (**above the plan by more than 10 %**)")
+            f"max |a_y| {lat:.2f} m/s^2 vs the planner's limit {lateral_limit:.2f} m/s^2: "
+            + (
+                "within" if lat <= lateral_limit
+                else f"**above by {100.0 * (lat / lateral_limit - 1.0):.0f} %**"
+            )
+            + f" (the plan's own peak {planned:.2f} m/s^2)"
         )
         variant = f" ({r['variant']})" if r.get("variant") else ""
         lines.append(
@@ -69,11 +81,16 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "",
         "## Why, where a target is missed",
         "",
-        "- Lateral acceleration above the planned profile: the profile caps lambda_d^2 mu g "
-        "(0.65^2 x 0.85 g = 3.52 m/s^2) from the reference path's own curvature. The vehicle yaws "
-        "faster than the path asks where the path's curvature changes fastest (the exit of the "
-        "right-hand bend, s of about 90 m) and its side-slip builds up there; both add to the "
-        "measured a_y. It stays far within the tyres' mu g = 8.3 m/s^2.",
+        "- Lateral acceleration: the speed profile plans at most lambda_d^2 mu g from the reference "
+        "path's curvature. Where the curvature changes, the vehicle's yaw rate and side-slip lag the "
+        "path and then overshoot it, which adds to the measured a_y. The profile leaves 40 % of the "
+        "front-wheel rate to the feedback (`FRONT_WHEEL_RATE_SHARE` in "
+        "`src/fdwev_planning/speed_profile.py`); planned with the whole rate, the steering saturated "
+        "its rate at the entry of the right-hand bend and every run overshot the limit "
+        "(`scripts/sweep_param planner speed.max_front_wheel_rate_radps 0.164 0.098` prints both). "
+        "A run still above it overshoots where the plan itself runs at the limit (the left bend at "
+        "50 km/h) or, for the CC (letter), by its larger deviations, i.e. larger path curvatures. "
+        f"All stay far within the tyres' mu g = {mu * GRAVITY_MPS2:.1f} m/s^2.",
         "- CC (letter): with G_out < 1 applied to all of y_L2, the path's own bend ahead is scaled "
         "down too and the vehicle settles outside the bend until the feedback makes up the rest; "
         "the default CC applies G_out to the feedback part only (`cc.unscaled_path_term`, see "
