@@ -281,3 +281,36 @@ def test_out_of_range_parameter_fails_at_start_with_the_reason(node_process) -> 
     proc = node_process("fdwev_sim.sim_node", ["-p", "integration_rate_hz:=100.0"])
     assert proc.process.wait(timeout=30) == 2
     assert "integration_rate_hz" in proc.output() and "500.0" in proc.output()
+
+
+SHORT_STRAIGHT = """
+name: short_straight
+start: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}
+goal: {x_m: 15.0, y_m: 0.0}
+obstacles: []
+initial_speed_mps: 5.0
+time_limit_s: 60.0
+"""
+
+
+def test_real_time_factor_is_of_the_run_and_stays_after_its_end(
+    ros_graph, node_process, tmp_path: Path
+) -> None:
+    scenario = tmp_path / "short_straight.yaml"
+    scenario.write_text(SHORT_STRAIGHT)
+    factors: list[tuple[str, str]] = []
+
+    class Recording(ScriptedChassis):
+        def on_diagnostics(self, msg: DiagnosticArray) -> None:
+            super().on_diagnostics(msg)
+            if self.status:
+                factors.append((self.status["run_state"], self.status["real_time_factor"]))
+
+    chassis = Recording(ros_graph)
+    node_process("fdwev_sim.sim_node", ["-p", f"scenario:={scenario}", "-p", "diagnostics_period_s:=0.1"])
+    ros_graph.spin_until(lambda: chassis.status.get("run_state") == "goal_reached", 60.0, "the goal")
+    ended = len(factors)
+    ros_graph.spin_for(1.0)  # several periodic reports after the end
+    after = {rtf for state, rtf in factors[ended - 1:]}
+    assert len(factors) - ended >= 3
+    assert len(after) == 1 and float(after.pop()) > 1.0

@@ -150,6 +150,7 @@ class SimNode(Node):
         self._step_wall = 0.0  # when the current step was first published
         self._publish_wall = 0.0  # when it was last (re-)published
         self._run_wall_start: float | None = None
+        self._run_wall_end: float | None = None
         self._run_sim_start = 0.0
         self._last_command_wall = 0.0
         self._reported_state = self._runner.run_state
@@ -261,6 +262,8 @@ class SimNode(Node):
             self._run_sim_start = 0.0
         if self._runner.run_state is not self._reported_state:
             self._reported_state = self._runner.run_state
+            if self._runner.run_state.finished:
+                self._run_wall_end = now  # the real-time factor is of the run, not of the idle time after it
             self._publish_diagnostics()
             if self._runner.run_state.finished:
                 values = self._runner.diagnostic_values()
@@ -362,7 +365,8 @@ class SimNode(Node):
     def _real_time_factor(self) -> float:
         if self._run_wall_start is None:
             return 0.0
-        wall = time.monotonic() - self._run_wall_start
+        end = self._run_wall_end if self._run_wall_end is not None else time.monotonic()
+        wall = end - self._run_wall_start
         return (self._runner.sim_time_s - self._run_sim_start) / wall if wall > 0.0 else 0.0
 
     def _log_rejection(self, stamp_s: float, reason: str) -> None:
