@@ -125,7 +125,7 @@ def test_controller_swap_mid_run_keeps_the_command_continuous(tmp_path: Path) ->
             if swapped_at_s is None and commands and commands[-1][0] > SWAP_AT_SIM_S:
                 assert client.wait_for_service(timeout_sec=10.0)
                 assert _set_controller(run, client, "mpc")
-                assert not _set_controller(run, client, "pure_pursuit")  # refused with a reason
+                assert not _set_controller(run, client, "no_such_controller")  # refused with a reason
                 swapped_at_s = commands[-1][0]
         assert result.exit_code == 0, result.message
     finally:

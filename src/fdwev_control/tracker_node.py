@@ -9,13 +9,16 @@ Lockstep (docs/ARCHITECTURE.md, step 3): the node buffers odometry and PreviewSt
 computes one command once it holds both of the same stamp, stamped with it; time steps come only
 from stamps. A repeated odometry stamp is answered by republishing the last command and status.
 
-Controllers: parameter ``controller`` names a factory of :data:`CONTROLLERS` (``cc``, ``mpc``; add
-yours there). It can be set while running (standard parameter services); an unknown name or a
-controller that cannot be built (e.g. its module is missing) is refused with the reason. A switch
-is bumpless: the new controller is reset to the last command and the node's own angle and rate
-limits (``max_front_wheel_angle_rad``, ``max_front_wheel_rate_radps``) keep the published command
-continuous. ``cc.<field>`` / ``mpc.<field>`` are declared from CcConfig / MpcConfig and their
-PARAM_DOCS. The measured solve time is reported in ControllerStatus and used for nothing else.
+Controllers: parameter ``controller`` names one of :func:`controller_registry`: the built-in
+``cc`` and ``mpc``, and every :class:`fdwev_control.tracking.ControllerPlugin` another installed
+package registers as an entry point of group ``fdwev.controllers`` (a plugin that cannot be loaded
+is logged as an error, naming its entry point, and left out). It can be set while running
+(standard parameter services); an unknown name or a controller that cannot be built is refused
+with the reason. A switch is bumpless: the new controller is reset to the last command and the
+node's own angle and rate limits (``max_front_wheel_angle_rad``, ``max_front_wheel_rate_radps``)
+keep the published command continuous. ``<name>.<field>`` parameters are declared from each
+controller's config dataclass and its PARAM_DOCS (``cc.*`` from CcConfig, ``mpc.*`` from
+MpcConfig). The measured solve time is reported in ControllerStatus and used for nothing else.
 
 Bad input gets no command (nothing is computed from garbage) and an ERROR status on
 ``/diagnostics`` naming the reason: odometry with non-finite fields, no trajectory or one with
@@ -28,10 +31,9 @@ controller is reset to the last command (bumpless) and an OK status is published
 
 from __future__ import annotations
 
-import importlib
+import importlib.metadata
 import math
 import time
-from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -50,8 +52,8 @@ from fdwev_common.node_support import (
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.qos import LATCHED_QOS, STREAM_QOS
 from fdwev_common.vehicle_params import VehicleParams, load_vehicle_params
-from fdwev_control import cc_controller
-from fdwev_control.tracking import PathTracker, PreviewInfo, TrackingInput
+from fdwev_control import cc_controller, mpc_controller
+from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
 
 NODE_NAME = "tracker"
@@ -59,43 +61,41 @@ DIAGNOSTIC_NAME = "fdwev_tracker: input"
 _BUFFER_DEPTH = 20
 _NS = 1_000_000_000
 
-Factory = Callable[[VehicleParams, dict[str, Any]], PathTracker]
-
-
-def _optional_module(name: str) -> Any | None:
-    """The module, or None when it does not exist (a controller not yet delivered)."""
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as exc:
-        if exc.name == name:
-            return None
-        raise
-
-
-def _build_cc(vehicle: VehicleParams, values: dict[str, Any]) -> PathTracker:
-    return cc_controller.CcTracker(vehicle, config_from_values(cc_controller.CcConfig, values, "cc"))
-
-
-def _build_mpc(vehicle: VehicleParams, values: dict[str, Any]) -> PathTracker:
-    mpc = _optional_module("fdwev_control.mpc_controller")
-    if mpc is None:
-        raise ValueError("controller 'mpc' is not available: fdwev_control.mpc_controller is not installed")
-    return mpc.MpcTracker(vehicle, config_from_values(mpc.MpcConfig, values, "mpc"))
-
-
-#: The controllers the ``controller`` parameter can name: ``{name: factory(vehicle, values)}``.
-CONTROLLERS: dict[str, Factory] = {"cc": _build_cc, "mpc": _build_mpc}
-#: Config dataclass and PARAM_DOCS of each controller, by module (declared as ``<name>.<field>``).
-_CONFIG_MODULES = {
-    "cc": ("fdwev_control.cc_controller", "CcConfig"),
-    "mpc": ("fdwev_control.mpc_controller", "MpcConfig"),
+BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
+    "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig, cc_controller.PARAM_DOCS),
+    "mpc": ControllerPlugin(mpc_controller.MpcTracker, mpc_controller.MpcConfig, mpc_controller.PARAM_DOCS),
 }
 
 
-def parameter_specs() -> list[ParamSpec]:
+def controller_registry() -> tuple[dict[str, ControllerPlugin], list[str]]:
+    """The built-in controllers and the installed plugins (entry points of PLUGIN_GROUP), and
+    one message per plugin left out, naming its entry point and why."""
+    registry = dict(BUILTIN_CONTROLLERS)
+    problems: list[str] = []
+    for entry in sorted(importlib.metadata.entry_points(group=PLUGIN_GROUP), key=lambda e: e.name):
+        where = f"controller plugin '{entry.name} = {entry.value}' (entry point group {PLUGIN_GROUP})"
+        if entry.name in registry or not entry.name.isidentifier():
+            problems.append(f"{where}: the name is taken or is not an identifier; left out")
+            continue
+        try:
+            plugin = entry.load()
+        except Exception as exc:  # a broken plugin must not take the node down
+            problems.append(f"{where}: cannot be loaded ({type(exc).__name__}: {exc}); left out")
+            continue
+        if not isinstance(plugin, ControllerPlugin):
+            problems.append(f"{where}: is a {type(plugin).__name__}, not a ControllerPlugin; left out")
+            continue
+        registry[entry.name] = plugin
+    return registry, problems
+
+
+def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list[ParamSpec]:
+    """The node's parameters, with ``<name>.<field>`` for every controller of ``registry``
+    (default: the built-in ones)."""
+    registry = BUILTIN_CONTROLLERS if registry is None else registry
     specs = [
         ParamSpec("vehicle_file", "", "vehicle-parameter file (empty: config/vehicle.yaml)", read_only=True),
-        ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(CONTROLLERS)),
+        ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(registry)),
         ParamSpec(
             "max_front_wheel_angle_rad",
             0.4363,
@@ -126,11 +126,20 @@ def parameter_specs() -> list[ParamSpec]:
             1000.0,
         ),
     ]
-    for prefix, (module_name, cls_name) in _CONFIG_MODULES.items():
-        module = _optional_module(module_name)
-        if module is not None:
-            specs += config_specs(getattr(module, cls_name), module.PARAM_DOCS, prefix)
+    for name, plugin in registry.items():
+        if plugin.config_class is not None:
+            specs += config_specs(plugin.config_class, plugin.param_docs or {}, name)
     return specs
+
+
+def build_controller(
+    registry: dict[str, ControllerPlugin], name: str, vehicle: VehicleParams, values: dict[str, Any]
+) -> PathTracker:
+    """The controller ``name`` with its config from the ``<name>.*`` parameter values; raises
+    ValueError naming a bad value."""
+    plugin = registry[name]
+    config = None if plugin.config_class is None else config_from_values(plugin.config_class, values, name)
+    return plugin.build(vehicle, config)
 
 
 class TrackerNode(Node):
@@ -138,10 +147,15 @@ class TrackerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self._params = ParameterSet(self, parameter_specs(), on_change=self._on_parameters)
+        self._registry, problems = controller_registry()
+        for problem in problems:
+            self.get_logger().error(problem)
+        self._params = ParameterSet(self, parameter_specs(self._registry), on_change=self._on_parameters)
         self._vehicle = load_vehicle_params(self._params["vehicle_file"] or None)
         self._controller_name = self._params["controller"]
-        self._controller = CONTROLLERS[self._controller_name](self._vehicle, self._params.values)
+        self._controller = build_controller(
+            self._registry, self._controller_name, self._vehicle, self._params.values
+        )
         qos = STREAM_QOS
         latched = LATCHED_QOS
         self._cmd_pub = self.create_publisher(SteeringCommand, "/control/steering_cmd", qos)
@@ -171,12 +185,12 @@ class TrackerNode(Node):
         name = values["controller"]
         prefixes = {key.split(".", 1)[0] for key in changes}
         try:
-            for prefix, (module_name, cls_name) in _CONFIG_MODULES.items():
-                module = _optional_module(module_name)
-                if prefix in prefixes and module is not None:
-                    config_from_values(getattr(module, cls_name), values, prefix)
+            for prefix in prefixes & set(self._registry):
+                config_class = self._registry[prefix].config_class
+                if config_class is not None:
+                    config_from_values(config_class, values, prefix)  # raises naming a bad value
             if name != self._controller_name or name in prefixes:
-                new = CONTROLLERS[name](self._vehicle, values)
+                new = build_controller(self._registry, name, self._vehicle, values)
                 new.reset(self._last_angle)
                 old, self._controller, self._controller_name = self._controller_name, new, name
                 self.get_logger().info(f"controller {old} -> {name}, reset to {self._last_angle:.5f} rad")

@@ -3,15 +3,19 @@
 A controller is a plain object with a ``name``, ``reset`` and ``step``; the tracker node builds
 :class:`TrackingInput` from the odometry sample and the PreviewState of the same stamp, calls
 ``step`` once per sample, and publishes the :class:`TrackingOutput`. To add a controller,
-implement :class:`PathTracker` and register a factory in the tracker node.
+implement :class:`PathTracker` and register a :class:`ControllerPlugin` for it as a Python entry
+point of group ``fdwev.controllers`` (:data:`PLUGIN_GROUP`) in your own package; the tracker node
+finds it at start and the ``controller`` parameter can then name it, live.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.vehicle_params import VehicleParams
 
 
 @dataclass(frozen=True)
@@ -72,3 +76,26 @@ class PathTracker(Protocol):
 
     def step(self, inp: TrackingInput) -> TrackingOutput:
         """Compute the front wheel angle for one sample. Must not return NaN."""
+
+
+#: Entry-point group under which packages register path trackers for the tracker node.
+PLUGIN_GROUP = "fdwev.controllers"
+
+
+@dataclass(frozen=True)
+class ControllerPlugin:
+    """A path tracker for the tracker node: CC and MPC are two, another package adds its own as
+    an entry point whose name becomes a value of the node's ``controller`` parameter::
+
+        [project.entry-points."fdwev.controllers"]
+        pure_pursuit = "my_package.pure_pursuit:PLUGIN"   # PLUGIN = ControllerPlugin(...)
+
+    ``build(vehicle, config)`` makes the tracker. With ``config_class`` (a dataclass whose field
+    defaults are the defaults) and ``param_docs`` (``{field: (description, min, max)}``) the node
+    declares a ``<name>.<field>`` parameter per field, range-checked, and passes the config built
+    from them; without, ``config`` is None.
+    """
+
+    build: Callable[[VehicleParams, Any], PathTracker]
+    config_class: type | None = None
+    param_docs: dict[str, tuple[str, float | None, float | None]] | None = None

@@ -1,0 +1,99 @@
+"""A path tracker from another package, registered as an entry point of group fdwev.controllers,
+becomes a value of the tracker node's ``controller`` parameter with its own declared parameters;
+broken registrations are left out with a message naming them."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+from rclpy.parameter import Parameter
+
+from fdwev_control.tracker_node import BUILTIN_CONTROLLERS, controller_registry
+from test_tracker_node_lockstep import DT_NS, SPEED, Rig, _straight
+
+PLUGIN_MODULE = '''
+"""A pure-pursuit tracker, packaged apart from fdwev as a user's would be."""
+import math
+from dataclasses import dataclass
+
+from fdwev_control.tracking import ControllerPlugin, TrackingOutput
+
+
+@dataclass(frozen=True)
+class PurePursuitConfig:
+    lookahead_time_s: float = 1.0
+
+
+PARAM_DOCS = {"lookahead_time_s": ("look-ahead distance per forward speed [s]", 0.1, 5.0)}
+
+
+class PurePursuit:
+    name = "pure_pursuit"
+
+    def __init__(self, vehicle, config):
+        self.wheelbase_m = vehicle.wheelbase_m
+        self.config = config
+
+    def reset(self, front_wheel_angle_rad):
+        pass
+
+    def step(self, inp):
+        # The goal point: the path point the preview reports, at the preview distance ahead.
+        lookahead = max(self.config.lookahead_time_s * inp.vx_mps, inp.preview.preview_distance_m, 1.0)
+        curvature = 2.0 * inp.preview.preview_lateral_offset_m / lookahead**2
+        return TrackingOutput(math.atan(self.wheelbase_m * curvature), curvature)
+
+
+PLUGIN = ControllerPlugin(PurePursuit, PurePursuitConfig, PARAM_DOCS)
+NOT_A_PLUGIN = 42
+'''
+
+ENTRY_POINTS = """
+[fdwev.controllers]
+pure_pursuit = fdwev_pure_pursuit_example:PLUGIN
+not_a_plugin = fdwev_pure_pursuit_example:NOT_A_PLUGIN
+missing = fdwev_no_such_module:PLUGIN
+cc = fdwev_pure_pursuit_example:PLUGIN
+"""
+
+
+@pytest.fixture
+def installed_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The plugin module and its distribution metadata on sys.path, as pip would leave them."""
+    (tmp_path / "fdwev_pure_pursuit_example.py").write_text(textwrap.dedent(PLUGIN_MODULE))
+    info = tmp_path / "fdwev_pure_pursuit_example-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fdwev-pure-pursuit-example\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(ENTRY_POINTS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return tmp_path
+
+
+def test_registry_adds_installed_plugins_and_names_the_broken_ones(installed_plugin: Path) -> None:
+    registry, problems = controller_registry()
+    assert list(registry) == [*BUILTIN_CONTROLLERS, "pure_pursuit"]
+    text = "\n".join(problems)
+    assert "'not_a_plugin = fdwev_pure_pursuit_example:NOT_A_PLUGIN'" in text and "is a int" in text
+    assert "'missing = fdwev_no_such_module:PLUGIN'" in text and "ModuleNotFoundError" in text
+    assert "'cc = fdwev_pure_pursuit_example:PLUGIN'" in text and "name is taken" in text
+    assert len(problems) == 3
+
+
+def test_the_node_declares_selects_and_steps_a_plugin_controller(installed_plugin: Path, ros_graph) -> None:
+    rig = Rig(ros_graph)
+    rig.publish_path(_straight())
+    ros_graph.spin_until(lambda: rig.tracker._path is not None and rig.preview._path is not None, 10.0,
+                         "trajectory latched")
+    tracker = rig.tracker
+    assert tracker.describe_parameter("pure_pursuit.lookahead_time_s").description.startswith("look-ahead")
+    refused = tracker.set_parameters([Parameter("pure_pursuit.lookahead_time_s", value=9.0)])[0]
+    assert not refused.successful and "pure_pursuit.lookahead_time_s" in refused.reason
+    assert tracker.set_parameters([Parameter("controller", value="pure_pursuit")])[0].successful
+    cmd = None
+    for k in range(3):
+        cmd = rig.step(k * DT_NS, k * DT_NS * 1e-9 * SPEED, -0.4)
+    assert cmd is not None and cmd.controller == "pure_pursuit"
+    assert cmd.front_wheel_angle_rad > 0.0, "right of the path: steer left"
+    assert tracker.set_parameters([Parameter("controller", value="mpc")])[0].successful  # and back
