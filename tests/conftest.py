@@ -7,6 +7,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import IO
 
 import pytest
 
@@ -20,7 +21,10 @@ def _claim_domain_id() -> str:
     start = os.getpid() % len(TEST_DOMAIN_IDS)
     for k in range(len(TEST_DOMAIN_IDS)):
         domain = TEST_DOMAIN_IDS[(start + k) % len(TEST_DOMAIN_IDS)]
-        handle = open(Path(tempfile.gettempdir()) / f"fdwev-test-domain-{domain}.lock", "a")  # noqa: SIM115
+        try:
+            handle = open(Path(tempfile.gettempdir()) / f"fdwev-test-domain-{domain}.lock", "a")  # noqa: SIM115
+        except OSError:  # e.g. another user's lock file
+            continue
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -31,7 +35,7 @@ def _claim_domain_id() -> str:
     raise RuntimeError(f"every test domain id {TEST_DOMAIN_IDS.start}-{TEST_DOMAIN_IDS.stop - 1} is held")
 
 
-_DOMAIN_LOCKS: list = []
+_DOMAIN_LOCKS: list[IO[str]] = []
 # Before anything imports rclpy: one domain per test session, discovery on this host only.
 # FDWEV_TEST_DOMAIN_ID lets CI choose explicitly.
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("FDWEV_TEST_DOMAIN_ID") or _claim_domain_id()

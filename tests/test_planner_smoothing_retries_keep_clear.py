@@ -80,7 +80,7 @@ def test_park_and_short_paths_are_the_first_smoothing_unchanged(name: str) -> No
 
 @pytest.mark.parametrize(
     ("change", "field"),
-    [({"min_fit_spacing_m": 5.0}, "min_fit_spacing_m"), ({"min_fit_spacing_m": 0.0}, "min_fit_spacing_m"),
+    [({"max_fit_spacing_m": 0.0}, "max_fit_spacing_m"), ({"min_fit_spacing_m": 0.0}, "min_fit_spacing_m"),
      ({"clearance_push_iterations": -1}, "clearance_push_iterations"),
      ({"clearance_push_margin_m": -0.1}, "clearance_push_margin_m"),
      ({"detour_ratio": 0.9}, "detour_ratio")],
@@ -88,3 +88,11 @@ def test_park_and_short_paths_are_the_first_smoothing_unchanged(name: str) -> No
 def test_invalid_retry_settings_are_rejected(change: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         plan(load_scenario("short"), VEHICLE, dataclasses.replace(PlannerConfig(), **change))
+
+
+def test_spacing_bounds_beyond_the_configured_spacing_mean_no_retries_that_way() -> None:
+    config = dataclasses.replace(
+        PlannerConfig(), min_fit_spacing_m=5.0, max_fit_spacing_m=3.0,
+    )
+    config.validate()  # not an error: a fit spacing below 1.4 m or above 6 m stays configurable
+    assert fit_spacings(config) == [config.smoothing.fit_spacing_m]

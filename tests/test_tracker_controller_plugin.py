@@ -48,6 +48,14 @@ class PurePursuit:
 
 PLUGIN = ControllerPlugin(PurePursuit, PurePursuitConfig, PARAM_DOCS)
 NOT_A_PLUGIN = 42
+MISDOCUMENTED = ControllerPlugin(PurePursuit, PurePursuitConfig, {"lookahead_typo_s": ("typo", 0.1, 5.0)})
+
+
+def _refuse(vehicle, config):
+    raise RuntimeError("no licence for this controller")
+
+
+FAILS_TO_BUILD = ControllerPlugin(_refuse)
 '''
 
 ENTRY_POINTS = """
@@ -56,6 +64,8 @@ pure_pursuit = fdwev_pure_pursuit_example:PLUGIN
 not_a_plugin = fdwev_pure_pursuit_example:NOT_A_PLUGIN
 missing = fdwev_no_such_module:PLUGIN
 cc = fdwev_pure_pursuit_example:PLUGIN
+misdocumented = fdwev_pure_pursuit_example:MISDOCUMENTED
+fails_to_build = fdwev_pure_pursuit_example:FAILS_TO_BUILD
 """
 
 
@@ -73,12 +83,13 @@ def installed_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 def test_registry_adds_installed_plugins_and_names_the_broken_ones(installed_plugin: Path) -> None:
     registry, problems = controller_registry()
-    assert list(registry) == [*BUILTIN_CONTROLLERS, "pure_pursuit"]
+    assert list(registry) == [*BUILTIN_CONTROLLERS, "fails_to_build", "pure_pursuit"]
     text = "\n".join(problems)
     assert "'not_a_plugin = fdwev_pure_pursuit_example:NOT_A_PLUGIN'" in text and "is a int" in text
     assert "'missing = fdwev_no_such_module:PLUGIN'" in text and "ModuleNotFoundError" in text
     assert "'cc = fdwev_pure_pursuit_example:PLUGIN'" in text and "name is taken" in text
-    assert len(problems) == 3
+    assert "'misdocumented = fdwev_pure_pursuit_example:MISDOCUMENTED'" in text and "lookahead_typo_s" in text
+    assert len(problems) == 4
 
 
 def test_the_node_declares_selects_and_steps_a_plugin_controller(installed_plugin: Path, ros_graph) -> None:
@@ -97,3 +108,6 @@ def test_the_node_declares_selects_and_steps_a_plugin_controller(installed_plugi
     assert cmd is not None and cmd.controller == "pure_pursuit"
     assert cmd.front_wheel_angle_rad > 0.0, "right of the path: steer left"
     assert tracker.set_parameters([Parameter("controller", value="mpc")])[0].successful  # and back
+    failed = tracker.set_parameters([Parameter("controller", value="fails_to_build")])[0]
+    assert not failed.successful and "no licence for this controller" in failed.reason
+    assert tracker.controller_name == "mpc"  # the node goes on with the controller it had

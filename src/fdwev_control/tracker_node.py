@@ -79,11 +79,16 @@ def controller_registry() -> tuple[dict[str, ControllerPlugin], list[str]]:
             continue
         try:
             plugin = entry.load()
+            if not isinstance(plugin, ControllerPlugin):
+                problems.append(f"{where}: is a {type(plugin).__name__}, not a ControllerPlugin; left out")
+                continue
+            if plugin.config_class is not None:
+                # Its parameters and its default config must build here, not crash the node later.
+                specs = config_specs(plugin.config_class, plugin.param_docs or {}, entry.name)
+                defaults = {spec.name: spec.default for spec in specs}
+                config_from_values(plugin.config_class, defaults, entry.name)
         except Exception as exc:  # a broken plugin must not take the node down
-            problems.append(f"{where}: cannot be loaded ({type(exc).__name__}: {exc}); left out")
-            continue
-        if not isinstance(plugin, ControllerPlugin):
-            problems.append(f"{where}: is a {type(plugin).__name__}, not a ControllerPlugin; left out")
+            problems.append(f"{where}: cannot be used ({type(exc).__name__}: {exc}); left out")
             continue
         registry[entry.name] = plugin
     return registry, problems
@@ -139,7 +144,12 @@ def build_controller(
     ValueError naming a bad value."""
     plugin = registry[name]
     config = None if plugin.config_class is None else config_from_values(plugin.config_class, values, name)
-    return plugin.build(vehicle, config)
+    try:
+        return plugin.build(vehicle, config)
+    except ValueError:
+        raise
+    except Exception as exc:  # a plugin's own failure is a refusal with its reason, not a crash
+        raise ValueError(f"controller '{name}' could not be built: {type(exc).__name__}: {exc}") from exc
 
 
 class TrackerNode(Node):

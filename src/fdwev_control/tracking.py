@@ -90,10 +90,10 @@ class ControllerPlugin:
         [project.entry-points."fdwev.controllers"]
         pure_pursuit = "my_package.pure_pursuit:PLUGIN"   # PLUGIN = ControllerPlugin(...)
 
-    ``build(vehicle, config)`` makes the tracker. With ``config_class`` (a dataclass whose field
-    defaults are the defaults) and ``param_docs`` (``{field: (description, min, max)}``) the node
-    declares a ``<name>.<field>`` parameter per field, range-checked, and passes the config built
-    from them; without, ``config`` is None.
+    ``build(vehicle, config)`` makes the tracker. With a ``config_class`` (a dataclass whose field
+    defaults are the defaults), ``config`` is built from the ``<name>.<field>`` parameters the
+    node declares for the fields ``param_docs`` (``{field: (description, min, max)}``) documents,
+    range-checked (undocumented fields keep their defaults); without one, ``config`` is None.
     """
 
     build: Callable[[VehicleParams, Any], PathTracker]

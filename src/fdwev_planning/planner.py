@@ -64,7 +64,7 @@ class PlannerConfig:
     #: Factor by which the fit spacing grows (or shrinks) per retry, and the largest spacing tried [m].
     fit_spacing_growth: float = 1.4
     max_fit_spacing_m: float = 6.0
-    #: Smallest fit spacing tried once the wider ones failed [m] (= smoothing.fit_spacing_m: none).
+    #: Smallest fit spacing tried once the wider ones failed [m] (>= smoothing.fit_spacing_m: none).
     min_fit_spacing_m: float = 1.4
     #: Rounds of moving fit samples away from obstacles the fitted curve cuts too close (0: off).
     clearance_push_iterations: int = 6
@@ -88,18 +88,12 @@ class PlannerConfig:
                 raise ValueError(f"PlannerConfig.{name} must be a finite number >= 0, got {value}")
         if not (math.isfinite(self.fit_spacing_growth) and self.fit_spacing_growth > 1.0):
             raise ValueError(f"PlannerConfig.fit_spacing_growth must be > 1, got {self.fit_spacing_growth}")
-        widest = self.max_fit_spacing_m
-        if not (math.isfinite(widest) and widest >= self.smoothing.fit_spacing_m):
-            raise ValueError(
-                f"PlannerConfig.max_fit_spacing_m ({self.max_fit_spacing_m}) must be >= "
-                f"smoothing.fit_spacing_m ({self.smoothing.fit_spacing_m})"
-            )
-        narrowest = self.min_fit_spacing_m
-        if not (math.isfinite(narrowest) and 0.0 < narrowest <= self.smoothing.fit_spacing_m):
-            raise ValueError(
-                f"PlannerConfig.min_fit_spacing_m ({narrowest}) must be in (0, smoothing.fit_spacing_m "
-                f"({self.smoothing.fit_spacing_m})]"
-            )
+        # Spacing bounds on the wrong side of smoothing.fit_spacing_m just mean no retries that
+        # way (fit_spacings), so any smoothing.fit_spacing_m in its own range stays valid.
+        for name in ("max_fit_spacing_m", "min_fit_spacing_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"PlannerConfig.{name} must be finite and > 0, got {value}")
         if self.clearance_push_iterations < 0:
             raise ValueError(
                 f"PlannerConfig.clearance_push_iterations must be >= 0, got {self.clearance_push_iterations}"

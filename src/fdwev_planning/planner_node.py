@@ -22,7 +22,10 @@ first sample is in (or after ``odometry_wait_s`` of wall time without one: from 
 start, with a warning); from then on the node keeps the latest sample and replans at once from
 its pose and forward speed. So a goal sent mid-run gives a path from the car, and a run without
 replans costs no odometry callback in the planner nor a place in the lockstep sim's start-up
-subscriber quorum (docs/ARCHITECTURE.md).
+subscriber quorum (docs/ARCHITECTURE.md). Limitation: a plan from a car whose centre is inside an
+obstacle's inflated circle (vehicle circle + safety margin; a normal pass can come that close)
+fails like any plan from a blocked start: reported on /diagnostics, the last path kept, and the
+request is not retried by itself.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ from fdwev_msgs_py.conversions import trajectory_to_msg
 from fdwev_planning.apf import METHODS, ApfConfig
 from fdwev_planning.planner import PlannerConfig, PlanResult, inflation_radius_m, plan
 from fdwev_planning.smoothing import SmoothingConfig
-from fdwev_planning.speed_profile import SpeedProfileConfig
+from fdwev_planning.speed_profile import FRONT_WHEEL_RATE_SHARE, SpeedProfileConfig
 
 STATUS_NAME = "fdwev_planner: plan"
 
@@ -84,8 +87,9 @@ SPEED_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
     "max_deceleration_mps2": ("deceleration limit of the backward pass [m/s^2]", 1e-3, 20.0),
     "min_start_speed_mps": ("reference speed of the first point from standstill [m/s]", 1e-3, 50.0),
     "max_front_wheel_rate_radps": (
-        "front-wheel rate budget of the speed limit V <= rate / (L |dkappa/ds|); default 0.6 of the "
-        "paper's MPC rate of 0.47 deg per 0.05 s, the rest left to feedback [rad/s]", 1e-4, 10.0,
+        "front-wheel rate budget of the speed limit V <= rate / (L |dkappa/ds|); default "
+        f"{FRONT_WHEEL_RATE_SHARE:g} of the paper's MPC rate of 0.47 deg per 0.05 s, the rest left to "
+        "feedback [rad/s]", 1e-4, 10.0,
     ),
 }
 PLANNER_PARAM_DOCS: dict[str, tuple[str, float | None, float | None]] = {
@@ -183,7 +187,8 @@ class PlannerNode(Node):
             return str(exc)
         self._config = config
         if "scenario" in changes:
-            self._scenario, self._goal, self._obstacles = scenario, None, None
+            # A new scenario starts at its own start pose, not where the car of the last one was.
+            self._scenario, self._goal, self._obstacles, self._odometry = scenario, None, None, None
         if vehicle is not None:
             self._vehicle = vehicle
         # Replan once the new values are stored (the callback runs before they are).

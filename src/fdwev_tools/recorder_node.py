@@ -120,9 +120,9 @@ PARAM_SPECS = (
     ParamSpec("compression", "none", "MCAP chunk compression", choices=COMPRESSIONS, read_only=True),
     ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of the /diagnostics report [s]",
               0.05, 60.0),
-    ParamSpec("start_gate_wait_s", 10.0, "wall time after start-up during which the subscription "
-              "to /vehicle/odom (the lockstep sim's start gate) waits for every other listed topic "
-              "to be recorded [s]", 0.0, 600.0, read_only=True),
+    ParamSpec("start_gate_wait_s", 30.0, "wall time, from the first /vehicle/odom publisher on, "
+              "during which the subscription to it (the lockstep sim's start gate) waits for every "
+              "other listed topic to be recorded [s]", 0.0, 600.0, read_only=True),
 )
 
 
@@ -152,6 +152,7 @@ class RecorderNode(Node):
         ]
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._started = time.monotonic()
+        self._gate_seen_at: float | None = None
         self.get_logger().info(f"recording to {self.writer.path} (split every "
                                f"{self.params['split_period_s']:g} s)")
         self._discover()
@@ -186,7 +187,12 @@ class RecorderNode(Node):
         candidates.sort(key=lambda t: t in START_GATE_TOPICS)  # stable: gate topics last
         pending = [t for t in self._wanted if t not in START_GATE_TOPICS and t not in self._subscribed
                    and t not in self._excluded and t not in self._skipped]
-        hold_gate = bool(pending) and time.monotonic() - self._started < self.params["start_gate_wait_s"]
+        if self._gate_seen_at is None and any(t in graph for t in START_GATE_TOPICS):
+            # The wait counts from the sim's appearance: other nodes may take long to come up (a
+            # cold numba compile of a fresh clone) before the recorder's own start matters.
+            self._gate_seen_at = time.monotonic()
+        waited = 0.0 if self._gate_seen_at is None else time.monotonic() - self._gate_seen_at
+        hold_gate = bool(pending) and waited < self.params["start_gate_wait_s"]
         for topic in candidates:
             if topic in START_GATE_TOPICS and topic not in self._subscribed:
                 if hold_gate:

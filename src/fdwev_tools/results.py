@@ -13,13 +13,23 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import yaml
+
 from fdwev_common.scenario import load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2
-from fdwev_planning.speed_profile import SpeedProfileConfig, lateral_acceleration_limit_mps2
+from fdwev_planning.speed_profile import (
+    FRONT_WHEEL_RATE_SHARE,
+    PAPER_FRONT_WHEEL_RATE_RADPS,
+    SpeedProfileConfig,
+    lateral_acceleration_limit_mps2,
+)
+from fdwev_sim.runner import SimConfig
 from fdwev_tools.demo import PAPER_MAX_DEVIATION_M, comparison_markdown
 from fdwev_tools.launch import run_name
 
 ROOT = Path(__file__).resolve().parents[2]
+#: The demo's target for the whole graph's lockstep real-time factor (issue 8).
+TARGET_REAL_TIME_FACTOR = 10.0
 
 
 def _commit() -> str:
@@ -31,10 +41,24 @@ def _commit() -> str:
         return "unknown"
 
 
-def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
-    """The Markdown of docs/RESULTS.md."""
+def run_parameter(demo_dir: Path, run: str, node: str, name: str, default: float) -> float:
+    """A node parameter as a run had it: from the run's parameter file (the launcher writes it
+    next to the bag), else ``default``."""
+    params_file = demo_dir / f"{run}.params.yaml"
+    if not params_file.exists():
+        return default
+    params = yaml.safe_load(params_file.read_text()) or {}
+    return float((params.get(node) or {}).get("ros__parameters", {}).get(name, default))
+
+
+def results_page(
+    rows: list[dict], figure_dir: str, scenario: str, curve_speed_factor: float, control_period_s: float
+) -> str:
+    """The Markdown of docs/RESULTS.md; lambda_d and the control period are the runs' own."""
     mu = load_scenario(scenario).road_adhesion_mu
-    lateral_limit = lateral_acceleration_limit_mps2(mu, SpeedProfileConfig().curve_speed_factor)
+    lateral_limit = lateral_acceleration_limit_mps2(mu, curve_speed_factor)
+    mpc_ticks = [r["controller_tick_p50_ms"] for r in rows if r["controller"] == "mpc"]
+    step_budget_ms = 1e3 * control_period_s / TARGET_REAL_TIME_FACTOR
     lines = [
         "# Results",
         "",
@@ -50,7 +74,7 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "## Against the paper's targets",
         "",
         f"The planner's lateral limit is lambda_d^2 mu g = {lateral_limit:.2f} m/s^2 (lambda_d "
-        f"{SpeedProfileConfig().curve_speed_factor}, mu {mu}, the defaults the demo runs with).",
+        f"{curve_speed_factor:g} as the runs' planner had it, mu {mu}).",
         "",
     ]
     for r in rows:
@@ -83,13 +107,14 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "",
         "- Lateral acceleration: the speed profile plans at most lambda_d^2 mu g from the reference "
         "path's curvature. Where the curvature changes, the vehicle's yaw rate and side-slip lag the "
-        "path and then overshoot it, which adds to the measured a_y. The profile leaves 40 % of the "
-        "front-wheel rate to the feedback (`FRONT_WHEEL_RATE_SHARE` in "
-        "`src/fdwev_planning/speed_profile.py`); planned with the whole rate, the steering saturated "
-        "its rate at the entry of the right-hand bend and every run overshot the limit "
-        "(`scripts/sweep_param planner speed.max_front_wheel_rate_radps 0.164 0.098` prints both). "
-        "A run still above it overshoots where the plan itself runs at the limit (the left bend at "
-        "50 km/h) or, for the CC (letter), by its larger deviations, i.e. larger path curvatures. "
+        "path and then overshoot it, which adds to the measured a_y. The profile leaves "
+        f"{100.0 * (1.0 - FRONT_WHEEL_RATE_SHARE):.0f} % of the front-wheel rate to the feedback "
+        "(`FRONT_WHEEL_RATE_SHARE` in `src/fdwev_planning/speed_profile.py`); planned with the whole "
+        "rate, the steering runs into its rate limit at a bend entry and the car overshoots after "
+        "it (`scripts/sweep_param planner speed.max_front_wheel_rate_radps "
+        f"{PAPER_FRONT_WHEEL_RATE_RADPS:.4f} {SpeedProfileConfig().max_front_wheel_rate_radps:.4f}` "
+        "prints both). A run still above the limit overshoots where the plan itself runs at the "
+        "limit, or, for the CC (letter), by its larger deviations, i.e. larger path curvatures. "
         f"All stay far within the tyres' mu g = {mu * GRAVITY_MPS2:.1f} m/s^2.",
         "- CC (letter): with G_out < 1 applied to all of y_L2, the path's own bend ahead is scaled "
         "down too and the vehicle settles outside the bend until the feedback makes up the rest; "
@@ -99,11 +124,15 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         "## Speed of the graph",
         "",
         "Lockstep real-time factor of the whole graph (all six nodes, the recorder included), as "
-        "the sim reports it; target >= 10x. `composed`: the nodes under one executor in one "
-        "process; `separate processes`: one per node (`scripts/demo --separate-processes`). "
+        f"the sim reports it; target >= {TARGET_REAL_TIME_FACTOR:g}x. `composed`: the nodes under one "
+        "executor in one process; `separate processes`: one per node (`scripts/demo --separate-processes`). "
         "One run each, so one sample of a noisy figure: `scripts/bench_graph` compares both "
-        "graphs for CC and MPC side by side over repeats. The MPC's tick (about 0.6 ms of the "
-        "2 ms a step may take at 10x) keeps its runs below the target.",
+        "graphs for CC and MPC side by side over repeats."
+        + (
+            f" The MPC's tick takes {max(mpc_ticks):.2f} ms (p50) of the {step_budget_ms:.0f} ms "
+            "that all six nodes together may take per step at 10x."
+            if mpc_ticks else ""
+        ),
         "",
         "| run | graph | sim time [s] | wall time [s] | real-time factor | >= 10x |",
         "|---|---|---|---|---|---|",
@@ -112,7 +141,7 @@ def results_page(rows: list[dict], figure_dir: str, scenario: str) -> str:
         name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
         wall = r.get("wall_time_s")
         rtf = r.get("real_time_factor")
-        meets = "-" if rtf is None else ("yes" if rtf >= 10.0 else "**no**")
+        meets = "-" if rtf is None else ("yes" if rtf >= TARGET_REAL_TIME_FACTOR else "**no**")
         lines.append(
             f"| {name} | {r.get('graph', 'separate processes')} | {r['sim_time_s']:.1f} | "
             f"{'-' if wall is None else f'{wall:.1f}'} | {'-' if rtf is None else f'{rtf:.1f}'} | {meets} |"
@@ -145,7 +174,19 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         name = r.get("run") or run_name(r["controller"], r["speed_kmh"])
         shutil.copyfile(args.demo_dir / f"{name}.png", figures / f"{name}.png")
-    (args.docs / "RESULTS.md").write_text(results_page(rows, "figures", args.scenario))
+    names = [r.get("run") or run_name(r["controller"], r["speed_kmh"]) for r in rows]
+    shared = []
+    run_values = (
+        ("planner", "speed.curve_speed_factor", SpeedProfileConfig().curve_speed_factor),
+        ("sim", "control_period_s", SimConfig().control_period_s),
+    )
+    for node, name, default in run_values:
+        values = {run_parameter(args.demo_dir, run, node, name, default) for run in names}
+        if len(values) != 1:
+            parser.error(f"the runs in {args.demo_dir} differ in {node} {name}: {sorted(values)}")
+        shared.append(values.pop())
+    page = results_page(rows, "figures", args.scenario, *shared)
+    (args.docs / "RESULTS.md").write_text(page)
     print(f"results: wrote {args.docs / 'RESULTS.md'} and {len(rows)} figures")
     return 0
 
