@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         result = run_graph(
             args.scenario, controller, speed, out, params_file=params, name=demo_run.name,
-            single_process=not args.separate_processes,
+            single_process=not args.separate_processes, quiet=True,
             progress=lambda line, label=label: print(f"\r  {label}: {line}", end="", flush=True),
         )
         print(f"\r  {label}: {result.state} in {result.wall_time_s:.1f} s wall"

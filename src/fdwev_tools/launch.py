@@ -244,7 +244,10 @@ class GraphRun:
         record: bool = True,
         wall_timeout_s: float | None = None,
         name: str | None = None,
+        quiet: bool = False,
     ) -> None:
+        """``quiet``: composed nodes log warnings and errors only (their INFO lines would run
+        through the caller's console; separate processes log to ``<run>.logs/`` anyway)."""
         from rclpy.node import Node
 
         from fdwev_common.node_runtime import make_executor
@@ -277,6 +280,10 @@ class GraphRun:
             if spec.name == "recorder" and not record:
                 continue
             if single_process:
+                if quiet:
+                    import rclpy.logging
+
+                    rclpy.logging.set_logger_level(spec.name, rclpy.logging.LoggingSeverity.WARN)
                 node = _load_node_class(spec)(context=self.context)
                 self._nodes.append(node)
                 self.executor.add_node(node)
