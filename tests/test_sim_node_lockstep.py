@@ -21,14 +21,16 @@ from fdwev_msgs_py.conversions import stamp_to_ns, wheel_command_to_msg
 from ros_harness import NodeProcess, RosGraph
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
-OPEN_FIELD = """
-name: open_field
-start: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}
-goal: {x_m: 900.0, y_m: 0.0}
-obstacles: []
-initial_speed_mps: 5.0
-time_limit_s: 600.0
-"""
+
+
+def straight_scenario(name: str, goal_x_m: float) -> str:
+    """An obstacle-free scenario along the x axis from the origin, at 5 m/s."""
+    return (f"name: {name}\nstart: {{x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}}\n"
+            f"goal: {{x_m: {goal_x_m}, y_m: 0.0}}\nobstacles: []\n"
+            "initial_speed_mps: 5.0\ntime_limit_s: 600.0\n")
+
+
+OPEN_FIELD = straight_scenario("open_field", 900.0)
 
 
 class ScriptedChassis:
@@ -283,21 +285,13 @@ def test_out_of_range_parameter_fails_at_start_with_the_reason(node_process) -> 
     assert "integration_rate_hz" in proc.output() and "500.0" in proc.output()
 
 
-SHORT_STRAIGHT = """
-name: short_straight
-start: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}
-goal: {x_m: 15.0, y_m: 0.0}
-obstacles: []
-initial_speed_mps: 5.0
-time_limit_s: 60.0
-"""
 
 
 def test_real_time_factor_is_of_the_run_and_stays_after_its_end(
     ros_graph, node_process, tmp_path: Path
 ) -> None:
     scenario = tmp_path / "short_straight.yaml"
-    scenario.write_text(SHORT_STRAIGHT)
+    scenario.write_text(straight_scenario("short_straight", 15.0))
     factors: list[tuple[str, str]] = []
 
     class Recording(ScriptedChassis):
