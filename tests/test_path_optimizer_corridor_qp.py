@@ -21,15 +21,18 @@ from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_msgs_py.conversions import trajectory_from_msg
 from fdwev_planning.clearance import ClearanceRequirement
 from fdwev_planning.path_optimizer import CorridorQpConfig, optimize_path
-from fdwev_planning.path_quality import path_quality, prefix_wiggle_m
+from fdwev_planning.path_quality import best_fit_deviation_m, path_quality, prefix_wiggle_m
 from fdwev_planning.planner import PlannerConfig, clearance_requirement, min_turn_radius_m, plan
 from fdwev_planning.planner_node import PlannerNode
 from fdwev_planning.smoothing import SmoothingConfig, smooth_path
+from fdwev_tools.bench.planner import SPARSE_TERM
 
 VEHICLE = load_vehicle_params()
 PARK = load_scenario("park")
 CONFIG = PlannerConfig()
 PAPER_PATH = dataclasses.replace(CONFIG, smoothing=dataclasses.replace(CONFIG.smoothing, optimizer="none"))
+#: The corridor QP with its sparse curvature term on, as scripts/bench_planner measures it.
+SPARSE = CorridorQpConfig(**SPARSE_TERM)
 #: Curvature bound no bend of the park can keep: the QP is infeasible.
 IMPOSSIBLE = dataclasses.replace(CONFIG, corridor_qp=CorridorQpConfig(curvature_margin=0.99))
 
@@ -126,6 +129,58 @@ def test_a_wiggly_path_comes_out_straight() -> None:
     assert after.curvature_sign_changes < before.curvature_sign_changes
 
 
+def _arc(curvature_1pm: float, length_m: float = 100.0) -> ReferencePath:
+    s = np.linspace(0.0, length_m, int(length_m / 0.25) + 1)
+    return ReferencePath(10.0 + np.sin(curvature_1pm * s) / curvature_1pm,
+                         20.0 + (1.0 - np.cos(curvature_1pm * s)) / curvature_1pm)
+
+
+def test_the_sparse_term_turns_a_long_arc_into_a_short_bend_and_a_straight() -> None:
+    # Nothing asks for the arc's bend; the start heading and the goal position are fixed, so the
+    # path must turn towards the goal once: the sparse term makes that one short bend at the start.
+    arc = _arc(0.004)
+    requirement = _requirement()
+    without = dataclasses.replace(SPARSE, sparse_curvature_weight_1pm2=0.0)
+    plain = optimize_path(arc, requirement, 0.25, without)
+    sparse = optimize_path(arc, requirement, 0.25, SPARSE)
+    assert plain.path is not None and sparse.path is not None, (plain.reason, sparse.reason)
+
+    def wiggle_after_start_bend(path: ReferencePath) -> float:
+        after = path.s >= 25.0
+        return best_fit_deviation_m(path.x[after], path.y[after])
+
+    assert wiggle_after_start_bend(plain.path) > 1.0  # squared curvature alone keeps a long arc
+    assert wiggle_after_start_bend(sparse.path) < 0.2
+    assert np.max(np.abs(sparse.path.curvature[sparse.path.s >= 25.0])) < 0.25 * 0.004
+    # The start pose (the input's) and the goal position stay fixed.
+    path = sparse.path
+    np.testing.assert_allclose([path.x[0], path.y[0], path.yaw[0]], [arc.x[0], arc.y[0], arc.yaw[0]],
+                               atol=1e-9)
+    np.testing.assert_allclose([path.x[-1], path.y[-1]], [arc.x[-1], arc.y[-1]], atol=1e-9)
+
+
+def test_the_sparse_term_keeps_a_straight_allowed_wiggly_line_straight_within_the_target() -> None:
+    wiggly = _wiggly_line(0.3, 40.0)
+    result = optimize_path(wiggly, _requirement(), 0.25, SPARSE)
+    assert result.path is not None, result.reason
+    # The bench's target for a stretch no obstacle bends (issue 17: 0.03 m over the first 60 m).
+    assert prefix_wiggle_m(result.path, 60.0) <= 0.03
+    assert path_quality(result.path, _requirement()).straight_section_wiggle_m <= 0.03
+
+
+def test_more_rounds_converge_on_the_straight_line_instead_of_growing_a_zigzag() -> None:
+    # Each round linearises about the last one's points; their curvature must be the points' own
+    # (module docstring, step 1), else a zigzag between them grows by a factor every round.
+    peaks = []
+    for rounds in (3, 7):
+        config = CorridorQpConfig(iterations=rounds)
+        result = optimize_path(_wiggly_line(0.3, 40.0), _requirement(), 0.25, config)
+        assert result.path is not None, result.reason
+        peaks.append(float(np.max(np.abs(result.path.curvature))))
+    assert peaks[1] <= peaks[0] + 1e-4
+    assert peaks[1] < 1e-3
+
+
 def test_the_clearance_corridor_binds_where_an_obstacle_stands_beside_the_line() -> None:
     # The straight line would pass 1.0 m from the obstacle's surface; the vehicle circle needs 2.8 m.
     obstacle = CircleObstacle("post", 70.0, 30.0 + 1.0 + 1.5, 1.5)
@@ -149,7 +204,9 @@ def test_no_room_anywhere_is_a_failure_with_the_reason() -> None:
 @pytest.mark.parametrize(
     ("settings", "field"),
     [({"optimizer": "bogus"}, "optimizer"), ({"iterations": 0}, "iterations"),
-     ({"curvature_margin": 1.0}, "curvature_margin")],
+     ({"curvature_margin": 1.0}, "curvature_margin"),
+     ({"sparse_curvature_weight_1pm2": -0.1}, "sparse_curvature_weight_1pm2"),
+     ({"sparse_curvature_scale_1pm": 0.0}, "sparse_curvature_scale_1pm")],
 )
 def test_invalid_optimizer_settings_are_rejected_naming_the_field(settings: dict, field: str) -> None:
     # The configs check themselves when built (one declaration per field: fdwev_common.param_schema).

@@ -6,7 +6,9 @@ potential field. The ``corridor_qp`` stage, modelled on Autoware's elastic-band 
 that path inside a clearance corridor:
 
 1. The input path is sampled every ``point_spacing_m`` of arc length: points p_i, unit left
-   normals n_i, curvature kappa_r,i. The unknowns are the lateral offsets d_i; the new points are
+   normals n_i, curvature kappa_r,i (the points' own, their second difference along n_i, so the
+   discrete model of step 3 is exact at d = 0 and a zigzag of the points cannot grow from
+   round to round). The unknowns are the lateral offsets d_i; the new points are
    q_i = p_i + d_i n_i.
 2. Corridor: for every point, the offsets whose pose (q_i, the input's heading) keeps the body
    rectangle ``required_footprint_clearance_m`` from every obstacle circle, the mass centre the
@@ -15,9 +17,22 @@ that path inside a clearance corridor:
    linear interpolation, and the feasible interval holding (or nearest to) d = 0 kept.
 3. Curvature linearised about the input (Frenet offset curve, small d):
    kappa_i ~= kappa_r,i + kappa_r,i^2 d_i + (d_{i+1} - 2 d_i + d_{i-1}) / h^2.
-   The QP minimises  sum h kappa_i^2 + w_rate sum h ((kappa_{i+1} - kappa_i) / h)^2 + w_d sum h d_i^2
-   subject to the corridor, |d_i| <= max_offset_radius_fraction / |kappa_r,i| (a trust region:
-   the linearisation needs d small against the radius), |kappa_i| <= (1 - curvature_margin) /
+   The objective (this project's, not the paper's) is
+       J = sum h kappa_i^2 + lambda sum h log(1 + kappa_i^2 / eps^2)
+           + w_rate sum h ((kappa_{i+1} - kappa_i) / h)^2 + w_d sum h d_i^2.
+   The log term is the sparse one: quadratic below the curvature scale eps, only logarithmic
+   above it, so a bend costs little more for being sharper and a straight stretch is cheapest
+   at kappa = 0. The path is straight where the corridor allows and bends concentrate where
+   obstacles ask, the rate term keeping them clothoid-like. (Squared curvature alone spreads a
+   bend into a long arc; the integral of |kappa| is a bend's total turning, the same however
+   it is spread, so neither prefers straight stretches.) Each round majorises the log term at
+   the linearisation point, log(1 + u / eps^2) <= log(1 + u0 / eps^2) + (u - u0) / (eps^2 + u0)
+   with u = kappa^2, so the rounds are a majorise-minimise descent of J and each is a QP with
+   the weight 1 + lambda / (eps^2 + kappa_r,i^2) on kappa_i^2. The term is off by default
+   (lambda = 0): its short bends excite the CC tracker more than long arcs do;
+   ``scripts/bench_planner`` measures the path with it too. The QP minimises J subject to
+   the corridor, |d_i| <= max_offset_radius_fraction / |kappa_r,i| (a trust region: the
+   linearisation needs d small against the radius), |kappa_i| <= (1 - curvature_margin) /
    R_min, d_0 = 0, d_1 = h tan(psi_0 - psi_r,0), d_2 = 2 d_1 (the start pose: the car's position
    and heading psi_0, which the paper's quintic only approximates, if within
    ``max_start_heading_correction_rad`` of it, else the input's; the input's start curvature)
@@ -57,6 +72,16 @@ class CorridorQpConfig:
 
     point_spacing_m: float = tunable(
         2.0, "arc-length spacing of the optimised points", "m", min=0.1, max=20.0
+    )
+    # The sparse term (0: off): straight where the corridor allows, bends where obstacles ask;
+    # it needs more rounds (each a majorise-minimise step) and a larger rate weight.
+    sparse_curvature_weight_1pm2: float = tunable(
+        0.0, "weight of the sparse curvature term lambda (step 3 of the module docstring)", "1/m^2",
+        min=0.0, max=1e3,
+    )
+    sparse_curvature_scale_1pm: float = tunable(
+        0.002, "curvature scale epsilon of the sparse term: below it the term is quadratic, above "
+        "it only logarithmic", "1/m", min=1e-6, max=1.0,
     )
     curvature_rate_weight_m2: float = tunable(
         25.0, "weight of the squared curvature rate relative to the squared curvature", "m^2",
@@ -167,13 +192,14 @@ def corridor_bounds(
     return lower, upper
 
 
-def _curvature_map(curvature: np.ndarray, h: float) -> sparse.csc_matrix:
+def _curvature_map(kappa_r: np.ndarray, h: float) -> np.ndarray:
     """A of kappa ~= kappa_r + A d at the interior points (step 3 of the module docstring)."""
-    n = len(curvature)
-    second = sparse.diags(
-        [np.ones(n - 2), -2.0 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n)
-    )
-    return (second / h**2 + sparse.diags(curvature[1:-1] ** 2, 1, shape=(n - 2, n))).tocsc()
+    m = len(kappa_r)
+    rows = np.arange(m)
+    a = np.zeros((m, m + 2))
+    a[rows, rows] = a[rows, rows + 2] = 1.0 / h**2
+    a[rows, rows + 1] = -2.0 / h**2 + kappa_r**2
+    return a
 
 
 def _solve_offsets(
@@ -186,13 +212,18 @@ def _solve_offsets(
     config: CorridorQpConfig,
 ) -> np.ndarray | str:
     n = len(samples.x)
-    kappa_r = samples.curvature[1:-1]
-    a_kappa = _curvature_map(samples.curvature, h)
+    # The points' own curvature (step 1 of the module docstring).
+    normal_x, normal_y = -np.sin(samples.yaw[1:-1]), np.cos(samples.yaw[1:-1])
+    kappa_r = (np.diff(samples.x, 2) * normal_x + np.diff(samples.y, 2) * normal_y) / h**2
+    a_kappa = _curvature_map(kappa_r, h)
     m = n - 2
-    rate = sparse.diags([-np.ones(m - 1), np.ones(m - 1)], [0, 1], shape=(m - 1, m)) / h
-    # Objective h |kappa|^2 + w_rate h |D kappa|^2 + w_d h |d|^2 with kappa = kappa_r + A d.
-    weight = h * (sparse.identity(m) + config.curvature_rate_weight_m2 * (rate.T @ rate))
-    p = (a_kappa.T @ weight @ a_kappa + config.offset_weight_1pm4 * h * sparse.identity(n)).tocsc()
+    # Dense: the matrices are small, and scipy's sparse algebra costs more than the solve.
+    rate = np.diff(np.identity(m), axis=0) / h
+    # Objective h |kappa|^2 + w_rate h |D kappa|^2 + w_d h |d|^2 with kappa = kappa_r + A d, the
+    # sparse term majorised at the linearisation point (step 3 of the module docstring).
+    sparse_weight = config.sparse_curvature_weight_1pm2 / (config.sparse_curvature_scale_1pm**2 + kappa_r**2)
+    weight = h * (np.diag(1.0 + sparse_weight) + config.curvature_rate_weight_m2 * (rate.T @ rate))
+    p = a_kappa.T @ weight @ a_kappa + config.offset_weight_1pm4 * h * np.identity(n)
     q = a_kappa.T @ (weight @ kappa_r)
     # Trust region: the linearisation holds for offsets small against the radius of curvature.
     reach = config.max_offset_radius_fraction / np.maximum(np.abs(samples.curvature), 1e-9)
@@ -207,10 +238,10 @@ def _solve_offsets(
     if np.any(lower > upper):
         return "the corridor excludes the goal"
     kappa_lower, kappa_upper = -kappa_max - kappa_r, kappa_max - kappa_r
-    constraints = sparse.vstack([sparse.identity(n), a_kappa]).tocsc()
+    constraints = sparse.csc_matrix(np.vstack([np.identity(n), a_kappa]))
     solver = osqp.OSQP(algebra="builtin")  # the default probes absent backends per call
     solver.setup(
-        sparse.triu(2.0 * p).tocsc(),
+        sparse.csc_matrix(np.triu(2.0 * p)),
         2.0 * q,
         constraints,
         np.concatenate([lower, kappa_lower]),

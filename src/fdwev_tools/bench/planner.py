@@ -1,4 +1,4 @@
-"""Planner benchmark: APF variants and both paths (paper's smoothing, corridor QP) on random parks.
+"""Planner benchmark: APF variants and the paths (paper's smoothing, corridor QP) on random parks.
 
 ``scripts/bench_planner [--seed N] [--per-category N] [--park-repeats N]`` runs :func:`main`.
 
@@ -10,13 +10,14 @@ the same component.
 Reported per method: goal-reach rate over the parks where a path exists (standard APF; improved
 APF as printed in the paper, i.e. without escape; improved APF with the boundary-following
 escape, the planner's default). Then the full planner (APF + smoothing + speed profile +
-clearance check) on the same parks twice: with the paper's path (``smoothing.optimizer: none``)
-and with the corridor QP after it (``corridor_qp``, this project's addition): acceptance, the
+clearance check) on the same parks three times: with the paper's path (``smoothing.optimizer:
+none``), with the corridor QP after it (``corridor_qp``, this project's addition) as configured,
+and with its sparse curvature term on (``SPARSE_TERM``): acceptance, the
 rejections, how the accepted smoothings were found (first fit, wider or narrower fit spacing,
 pushed fit samples, cut walk detours), the optimiser's fallbacks, planning time p50/p95/max, and
 over the accepted paths the minimum footprint clearance, peak curvature and the wiggle of
-straight-allowed sections (:mod:`fdwev_planning.path_quality`). Last the park scenario with both
-paths: planning time, length, peak and integrated kappa^2, peak kappa rate, min clearance, the
+straight-allowed sections (:mod:`fdwev_planning.path_quality`). Last the park scenario with
+all three paths: planning time, length, peak and integrated kappa^2, peak kappa rate, min clearance, the
 wiggle over the first 60 m and over its straight-allowed sections. Times are wall-clock on this
 machine.
 """
@@ -85,14 +86,26 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else math.nan
 
 
-#: The two paths compared: the paper's (``smoothing.optimizer: none``) and this project's addition.
-PATHS = {"paper's smoothing": "none", "corridor QP": "corridor_qp"}
+#: The corridor QP's sparse curvature term on (its weight, and the rounds and curvature-rate
+#: weight it needs; :mod:`fdwev_planning.path_optimizer`, step 3).
+SPARSE_TERM = {"sparse_curvature_weight_1pm2": 0.003, "curvature_rate_weight_m2": 400.0, "iterations": 6}
+#: The paths compared: the paper's (``smoothing.optimizer: none``) and this project's addition,
+#: as configured and with the sparse term: the optimizer and corridor-QP overrides.
+PATHS: dict[str, tuple[str, dict]] = {
+    "paper's smoothing": ("none", {}),
+    "corridor QP": ("corridor_qp", {}),
+    "corridor QP, sparse": ("corridor_qp", SPARSE_TERM),
+}
+PAPER_PATH = "paper's smoothing"
 #: The park's stretch over which the straight first leg's wiggle is reported [m].
 PARK_STRAIGHT_M = 60.0
 
 
-def path_config(config: PlannerConfig, optimizer: str) -> PlannerConfig:
-    return dataclasses.replace(config, smoothing=dataclasses.replace(config.smoothing, optimizer=optimizer))
+def path_config(config: PlannerConfig, optimizer: str, corridor_qp: dict | None = None) -> PlannerConfig:
+    return dataclasses.replace(
+        config, smoothing=dataclasses.replace(config.smoothing, optimizer=optimizer),
+        corridor_qp=dataclasses.replace(config.corridor_qp, **(corridor_qp or {})),
+    )
 
 
 def rejection_kind(reason: str) -> str:
@@ -189,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
 
     vehicle = load_vehicle_params()
     config = PlannerConfig()
-    configs = {label: path_config(config, optimizer) for label, optimizer in PATHS.items()}
+    configs = {label: path_config(config, *settings) for label, settings in PATHS.items()}
     inflation = inflation_radius_m(vehicle, config)
     standard = dataclasses.replace(config.apf, method="standard", escape_enabled=False,
                                    repulsive_gain=STANDARD_REPULSIVE_GAIN)
@@ -200,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     reached: dict[str, dict[str, list[bool]]] = {m: defaultdict(list) for m in methods}
     failures: dict[str, dict[str, int]] = {m: defaultdict(int) for m in methods}
     stats = {label: PathStats() for label in configs}
-    higher_peak = 0
+    higher_peak: dict[str, int] = defaultdict(int)
     no_path = 0
     no_path_reported = 0
     total = 0
@@ -223,13 +236,15 @@ def main(argv: list[str] | None = None) -> int:
                 reached[name][category].append(apf.reached)
                 if not apf.reached:
                     failures[name][apf.status.value] += 1
-            peaks = []
+            peaks = {}
             for label, path_cfg in configs.items():
                 t = time.perf_counter()
                 result = plan(scenario, vehicle, path_cfg)
                 stats[label].add(scenario, result, 1e3 * (time.perf_counter() - t), vehicle, path_cfg)
-                peaks.append(result.diagnostics.max_abs_curvature_1pm if result.success else math.nan)
-            higher_peak += int(peaks[1] > peaks[0] + 1e-9)
+                peaks[label] = result.diagnostics.max_abs_curvature_1pm if result.success else math.nan
+            paper_peak = peaks[PAPER_PATH]
+            for label, peak in peaks.items():
+                higher_peak[label] += int(peak > paper_peak + 1e-9)
 
     print(f"bench_planner: seed {args.seed}, {total} parks ({args.per_category} per category), "
           f"inflation {inflation:.2f} m (vehicle circle {vehicle.circle_radius_m:.2f} m + margin "
@@ -253,8 +268,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':<4}failures: " + ", ".join(f"{k} {v}" for k, v in sorted(failures[name].items())))
     for label, path_cfg in configs.items():
         print_path_stats(label, stats[label], path_cfg)
-    print(f"parks accepted on both paths where the corridor QP's peak curvature is above the paper's: "
-          f"{higher_peak}")
+    for label in configs:
+        if label != PAPER_PATH:
+            print(f"parks accepted on both where the peak curvature of '{label}' is above the paper's "
+                  f"path's: {higher_peak[label]}")
     print_park(vehicle, configs, args.park_repeats)
     return 0
 
