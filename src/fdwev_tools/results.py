@@ -134,9 +134,11 @@ def optimized_path_misses(quality: list[dict], rows: list[dict]) -> list[str]:
             "obstacles: minimising the integral of kappa^2 spreads the bends over the whole path (peak "
             f"{optimized['peak_curvature_1pm']:.3f} 1/m, "
             f"{optimized['curvature_sign_changes']} sign changes), "
-            "so no stretch between the start and the bend is straight to within the target; a path straight "
-            "up to a sharper bend would need an L1 (sparse) curvature term, which the issue's "
-            "squared-curvature objective does not have."
+            "so no stretch between the start and the bend is straight to within the target. The corridor "
+            "QP's sparse curvature term (`corridor_qp.sparse_curvature_weight_1pm2`, off by default; "
+            "`scripts/bench_planner` measures the path with it) straightens the stretches between short "
+            "bends, but the CC tracks those worse than the long arcs, and the car's start heading is not "
+            "the straight stretch's, so a bend stays within the first metres."
         )
     by_path = runs_by_path(rows)
     for (controller, speed, path), r in by_path.items():
