@@ -241,6 +241,39 @@ def test_sim_waits_for_its_named_start_nodes_not_for_any_subscriber(
     )
 
 
+def test_sim_waits_for_its_named_status_reader_before_the_first_step(
+    ros_graph, node_process, tmp_path: Path
+) -> None:
+    chassis = ScriptedChassis(ros_graph)  # reads /diagnostics too, but is not the named reader
+    node_process(
+        "fdwev_sim.sim_node",
+        [
+            "-p", f"scenario:={scenario_file(tmp_path)}",
+            "-p", "start_nodes:=[scripted_chassis]",
+            "-p", "start_status_reader:=run_watcher",
+        ],
+    )
+    ros_graph.spin_until(lambda: chassis.status.get("run_state") == "waiting", timeout_s=30.0, what="waiting")
+    ros_graph.spin_for(1.0)
+    assert not chassis.samples  # the start node is there, the status reader is not
+    watcher_status: list[str] = []
+    watcher = ros_graph.node("run_watcher")
+    watcher.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: watcher_status.extend(s.name for s in m.status if s.name == SIM_RUN_STATUS), QOS,
+    )
+    ros_graph.spin_until(
+        lambda: len(chassis.samples) >= 5, timeout_s=30.0, what="stepping after the status reader"
+    )
+    ros_graph.spin_until(lambda: bool(watcher_status), timeout_s=30.0, what="the run status at the watcher")
+
+
+def test_a_status_reader_with_a_namespace_is_refused_at_start(node_process) -> None:
+    proc = node_process("fdwev_sim.sim_node", ["-p", "start_status_reader:=/car1/watcher"])
+    assert proc.process.wait(timeout=30) == 2
+    assert "start_status_reader" in proc.output() and "without a namespace" in proc.output()
+
+
 VEHICLE_FILE_TEXT = (Path(__file__).resolve().parents[1] / "config" / "vehicle.yaml").read_text()
 
 

@@ -27,7 +27,10 @@ Modes (``mode`` parameter):
   depend on timing. Stepping starts once every node of ``start_nodes`` (in the sim's namespace)
   subscribes to ``vehicle/odom`` and is matched: a name, not a count, so an outside listener
   (``ros2 topic echo vehicle/odom``) neither starts the run early nor holds it back (a listed
-  reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait).
+  reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait). The
+  node ``start_status_reader`` (the launcher's run watcher) is waited for the same way on
+  ``/diagnostics``, so whoever judges the run sees its statuses from the first step on, however
+  late discovery matches it.
 * ``realtime``: one control period per period of wall clock, with the newest valid command;
   a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
 
@@ -129,6 +132,9 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
         ParamSpec("start_nodes", [contract.PREVIEW_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE],
                   "start stepping once these nodes (in the sim's namespace) subscribe to vehicle/odom",
                   read_only=True, check=_start_nodes_problem),
+        ParamSpec("start_status_reader", "", "start stepping once this node (in the sim's "
+                  "namespace; the launcher's run watcher) also reads /diagnostics ('': none)",
+                  read_only=True, check=_start_status_reader_problem),
         ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics run status (wall clock)",
                   0.01, 60.0, read_only=True, unit="s"),
         ParamSpec("covariance_floor_std", 1e-3, "standard deviation reported in the covariances where "
@@ -145,6 +151,12 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
 def _start_nodes_problem(value: Any) -> str | None:
     if not value or not all(isinstance(n, str) and n and "/" not in n for n in value):
         return f"start_nodes needs at least one node name without a namespace, got {value!r}"
+    return None
+
+
+def _start_status_reader_problem(value: Any) -> str | None:
+    if "/" in value:
+        return f"start_status_reader needs a node name without a namespace, got {value!r}"
     return None
 
 
@@ -243,7 +255,12 @@ class SimNode(Node):
         ]))
 
         self._started = False
-        self._start_nodes_seen_at: float | None = None
+        # When each start gate first saw all its named readers (None: not yet).
+        self._start_gates: dict[str, tuple[Any, tuple[str, ...]]] = {
+            "start_nodes": (self._odom_pub, tuple(p["start_nodes"])),
+            "start_status_reader": (self._diag_pub, tuple(filter(None, [p["start_status_reader"]]))),
+        }
+        self._start_gates_seen_at: dict[str, float | None] = dict.fromkeys(self._start_gates)
         self._got_first_command = False
         self._step_wall = 0.0  # when the current step was first published
         self._publish_wall = 0.0  # when it was last (re-)published
@@ -266,7 +283,13 @@ class SimNode(Node):
             f"scenario '{scenario.name}' ({scenario.source}), mode {self._mode}, control period "
             f"{config.control_period_s} s, plant '{plant_name}' integrating at "
             f"{1.0 / plant.integration_step_s:g} Hz, sensing delay {self._runner.sensors.delay_s} s; "
-            f"waiting for {', '.join(p['start_nodes'])} on {self._odom_pub.topic_name}"
+            f"waiting for {self._start_gate_description()}"
+        )
+
+    def _start_gate_description(self) -> str:
+        return "; ".join(
+            f"{', '.join(names)} on {publisher.topic_name}"
+            for publisher, names in self._start_gates.values() if names
         )
 
     # -- stepping ---------------------------------------------------------------------------------
@@ -307,22 +330,30 @@ class SimNode(Node):
             self._publish_step(now, resend=True)
 
     def _start_nodes_ready(self, now: float) -> bool:
-        """Every start node reads odometry and every listed reader is matched (module docstring).
+        """Every start gate (``start_nodes`` on odometry, ``start_status_reader`` on
+        /diagnostics) has its named readers, and they are matched (module docstring)."""
+        return all(self._gate_ready(gate, now) for gate in self._start_gates)
+
+    def _gate_ready(self, gate: str, now: float) -> bool:
+        """The gate's named readers subscribe and every listed reader is matched.
 
         Graph entries and matched readers both: a reader known to discovery may not be matched
         yet, and would miss the first sample; the matched count alone counts outside readers."""
-        readers = self.get_subscriptions_info_by_topic(self._odom_pub.topic_name)
-        ours = [r for r in readers if r.node_namespace == self.get_namespace()
-                and r.node_name in self._params["start_nodes"]]
-        if {r.node_name for r in ours} != set(self._params["start_nodes"]):
-            self._start_nodes_seen_at = None
+        publisher, names = self._start_gates[gate]
+        if not names:
+            return True
+        readers = self.get_subscriptions_info_by_topic(publisher.topic_name)
+        ours = [r for r in readers if r.node_namespace == self.get_namespace() and r.node_name in names]
+        if {r.node_name for r in ours} != set(names):
+            self._start_gates_seen_at[gate] = None
             return False
-        if self._start_nodes_seen_at is None:
-            self._start_nodes_seen_at = now
-        matched = self._odom_pub.get_subscription_count()
+        seen_at = self._start_gates_seen_at[gate]
+        if seen_at is None:
+            seen_at = self._start_gates_seen_at[gate] = now
+        matched = publisher.get_subscription_count()
         if matched >= len(readers):
             return True
-        return now - self._start_nodes_seen_at > START_MATCH_GRACE_S and matched >= len(ours)
+        return now - seen_at > START_MATCH_GRACE_S and matched >= len(ours)
 
     def _on_wheel_command(self, msg: WheelCommand) -> None:
         if not self._started or self._runner.run_state.finished:

@@ -155,6 +155,8 @@ def write_run_params(
             # These nodes of this graph must see the first odometry sample (not a count: an outside
             # listener must not start the run early).
             "start_nodes": list(start_nodes(bag_path is not None)),
+            # The launcher's run watcher sees the run from its first status on.
+            "start_status_reader": contract.SUPERVISOR_NODE,
             "use_sim_time": False,  # the sim is the clock
         },
         "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
