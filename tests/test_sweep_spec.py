@@ -25,13 +25,23 @@ def _spec(tmp_path: Path, text: str) -> Path:
     return file
 
 
-def test_default_spec_is_the_product_of_its_axes() -> None:
+def test_default_spec_covers_every_suite_scenario_with_both_controllers() -> None:
     spec = load_spec(DEFAULT_SPEC)
-    scenarios = {c.scenario for c in spec.cases}
-    assert len(spec.cases) == len(scenarios) * 2 * 2 * 2 * 2
-    assert {c.controller for c in spec.cases} == {"cc", "mpc"}
-    assert {c.mu for c in spec.cases} == {0.85, 0.5}
+    suite = {p.stem for p in (DEFAULT_SPEC.parents[1] / "scenarios").glob("*.yaml")}
+    # The mu variants of a scenario are its own mu axis: mu 0.5 (and 0.85) on every scenario.
+    assert {c.scenario for c in spec.cases} | {"park_mu05", "lane_change_mu05"} == suite
+    for scenario in {c.scenario for c in spec.cases}:
+        assert {c.controller for c in spec.cases if c.scenario == scenario} == {"cc", "mpc"}
+    assert {c.mu for c in spec.cases} == {0.85, 0.5, None}
+    assert {c.plant for c in spec.cases} == {"nominal", "mismatch"}
     assert len({c.case_id for c in spec.cases}) == len(spec.cases)
+
+
+def test_a_null_speed_is_the_scenarios_own(tmp_path: Path) -> None:
+    spec = load_spec(_spec(tmp_path, "matrix: {scenario: [hairpin, park], speed_kmh: [null, 50.0]}\n"))
+    assert sorted((c.scenario, c.speed_kmh) for c in spec.cases) == sorted([
+        ("hairpin", load_scenario("hairpin").set_speed_kmh), ("hairpin", 50.0),
+        ("park", load_scenario("park").set_speed_kmh), ("park", 50.0)])
 
 
 def test_plant_perturbations_are_absolute_vehicle_values(tmp_path: Path) -> None:

@@ -22,9 +22,9 @@ from fdwev_tools.sweep.runner import GOAL, figure_path, max_deviation, worst_row
 from fdwev_tools.sweep.spec import SweepSpec
 
 HEATMAP_FILE = "heatmaps.png"
-#: The issue's targets (issue 15): the road and the speed of the reference cases, the park.
+#: The issue's targets (issue 15): the road of the reference cases (their speed: the scenario's own,
+#: 30 km/h unless the scenario defines another), the park.
 TARGET_MU = 0.85
-TARGET_SPEED_KMH = 30.0
 TARGET_MPC_BOUND_M = 0.3
 MISMATCH_SCENARIO = "park"
 #: Worst cases listed in the report.
@@ -45,12 +45,21 @@ def passes(row: dict[str, Any]) -> bool:
             and (bound is None or max_deviation(row) <= bound))
 
 
-def _mu(row: dict[str, Any]) -> float:
-    """The case's road adhesion: its override or its scenario's own."""
+def _scenario(row: dict[str, Any]) -> Any:
     from fdwev_common.scenario import load_scenario
 
+    return load_scenario(row["parameters"]["scenario"])
+
+
+def _mu(row: dict[str, Any]) -> float:
+    """The case's road adhesion: its override or its scenario's own."""
     mu = row["parameters"]["mu"]
-    return load_scenario(row["parameters"]["scenario"]).road_adhesion_mu if mu is None else float(mu)
+    return _scenario(row).road_adhesion_mu if mu is None else float(mu)
+
+
+def _at_own_speed(row: dict[str, Any]) -> bool:
+    """The case runs at its scenario's set speed (the speed the scenario defines)."""
+    return math.isclose(float(row["parameters"]["speed_kmh"]), _scenario(row).set_speed_kmh)
 
 
 def target_lines(rows: list[dict[str, Any]]) -> list[str]:
@@ -60,20 +69,27 @@ def target_lines(rows: list[dict[str, Any]]) -> list[str]:
 
     p = lambda r: r["parameters"]  # noqa: E731
     reference = [r for r in rows if math.isclose(_mu(r), TARGET_MU) and p(r)["plant"] == "nominal"
-                 and float(p(r)["speed_kmh"]) == TARGET_SPEED_KMH and p(r)["controller"] in ("cc", "mpc")]
+                 and _at_own_speed(r) and p(r)["controller"] in ("cc", "mpc")]
     mismatch = [r for r in rows if Path(p(r)["scenario"]).stem == MISMATCH_SCENARIO
                 and p(r)["plant"] != "nominal" and math.isclose(_mu(r), TARGET_MU)
                 and p(r)["controller"] in ("cc", "mpc") and paper_bound_m(r) is not None]
-    targets = [
-        (f"every scenario at mu {TARGET_MU}, nominal plant, {TARGET_SPEED_KMH:g} km/h: both controllers "
-         "reach the goal without contact", reference, clean),
-        (f"the MPC within {TARGET_MPC_BOUND_M} m on every such case",
-         [r for r in reference if p(r)["controller"] == "mpc"],
-         lambda r: clean(r) and max_deviation(r) <= TARGET_MPC_BOUND_M),
+    modes = sorted({p(r)["steering_mode"] for r in reference}) or ["front"]
+    targets = []
+    for mode in modes:
+        group = [r for r in reference if p(r)["steering_mode"] == mode]
+        where = "" if modes == ["front"] else f", steering mode {mode}"
+        targets += [
+            (f"every scenario at mu {TARGET_MU}, nominal plant, at the scenario's speed (30 km/h unless it "
+             f"defines another){where}: both controllers reach the goal without contact", group, clean),
+            (f"the MPC within {TARGET_MPC_BOUND_M} m on every such case{where}",
+             [r for r in group if p(r)["controller"] == "mpc"],
+             lambda r: clean(r) and max_deviation(r) <= TARGET_MPC_BOUND_M),
+        ]
+    targets.append(
         (f"under plant mismatch on the {MISMATCH_SCENARIO} at mu {TARGET_MU}: both controllers within "
          "the paper's bounds",
          mismatch, passes),
-    ]
+    )
     lines = []
     for text, group, check in targets:
         misses = [r for r in group if not check(r)]
@@ -104,6 +120,28 @@ def controller_table(rows: list[dict[str, Any]]) -> list[str]:
             f"| {controller.upper()} | {len(group)} | {sum(r['status'] == GOAL for r in group)} "
             f"| {sum(passes(r) for r in group)}/{len(group)} | {_fmt(stats[0])} | {_fmt(stats[1])} "
             f"| {_fmt(stats[2])} | {collisions} | {_fmt(float(np.median(times)) if times else None, 1)} |"
+        )
+    return lines
+
+
+def scenario_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Per scenario, controller and steering mode: how many cases reach the goal and pass."""
+    lines = [
+        "| scenario | controller | steering mode | cases | at goal | pass (paper's bound) | max dev [m] "
+        "| collisions |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    key = lambda r: (Path(r["parameters"]["scenario"]).stem, r["parameters"]["controller"],  # noqa: E731
+                     r["parameters"]["steering_mode"])
+    for scenario, controller, mode in sorted({key(r) for r in rows}):
+        group = [r for r in rows if key(r) == (scenario, controller, mode)]
+        deviations = [d for r in group if math.isfinite(d := max_deviation(r))]
+        at_goal = sum(r["status"] == GOAL for r in group)
+        worst = max(deviations) if deviations else None
+        collisions = sum((r.get("metrics") or {}).get("collisions", 0) for r in group)
+        lines.append(
+            f"| {scenario} | {controller.upper()} | {mode} | {len(group)} | {at_goal} "
+            f"| {sum(passes(r) for r in group)}/{len(group)} | {_fmt(worst)} | {collisions} |"
         )
     return lines
 
@@ -200,6 +238,10 @@ def report_markdown(
         "## Per controller",
         "",
         *controller_table(rows),
+        "",
+        "## Per scenario",
+        "",
+        *scenario_table(rows),
         "",
         "## Max lateral deviation over road adhesion, plant mismatch and speed",
         "",

@@ -7,7 +7,7 @@ is a product, the cases of all are joined) and ``plants`` (named plant-vehicle p
 - ``scenario``: scenario names or files (``fdwev_common.scenario``); ``{random_park_seed}`` in
   a name is filled from that axis;
 - ``controller``: any registered controller, plugins included;
-- ``speed_kmh``: the planner's set speed;
+- ``speed_kmh``: the planner's set speed (``null``: the scenario's own ``set_speed_kmh``);
 - ``steering_mode``: front, four_wheel, crab (the chassis', which the tracker follows);
 - ``mu``: the scenario's road adhesion overridden (``null``: the scenario's own);
 - ``plant``: a name of ``plants``; each is a mapping of vehicle-file keys
@@ -169,6 +169,8 @@ def _axis_value(axis: str, value: Any, file: str, key: str, plants: Mapping[str,
     if axis == "speed_kmh":
         from fdwev_tools.launch import _speed_problem
 
+        if value is None:
+            return None  # the scenario's own, filled in per case
         speed = _number(value, file, key, positive=True)
         if problem := _speed_problem(speed):
             raise SpecError(file, key, problem)
@@ -213,6 +215,12 @@ def _expand(matrix: Any, file: str, key: str, plants: dict[str, dict[str, float]
         if "{random_park_seed}" in values["scenario"] and values["random_park_seed"] is None:
             raise SpecError(file, f"{key}.scenario",
                             f"'{values['scenario']}' needs the random_park_seed axis")
+        if values["speed_kmh"] is None:
+            scenario = values["scenario"].replace("{random_park_seed}", str(values["random_park_seed"]))
+            try:
+                values["speed_kmh"] = load_scenario(scenario).set_speed_kmh
+            except ConfigError as exc:
+                raise SpecError(file, f"{key}.scenario", str(exc)) from exc
         cases.append(SweepCase(**values, plant_values=plants[values["plant"]]))
     return cases
 
