@@ -148,20 +148,34 @@ def scenario_table(rows: list[dict[str, Any]]) -> list[str]:
 
 def _grid(
     rows: list[dict], x: Callable[[dict], Any], y: Callable[[dict], Any],
-) -> tuple[list, list, np.ndarray]:
-    """Max over the other axes of the max deviation, on the grid of ``x`` by ``y`` values."""
+) -> tuple[list, list, np.ndarray, np.ndarray]:
+    """On the grid of ``x`` by ``y`` values: the largest max deviation of the cases in a cell that
+    reached the goal (over the other axes), and how many in it did not."""
     xs = sorted({x(r) for r in rows}, key=str)
     ys = sorted({y(r) for r in rows}, key=str)
     grid = np.full((len(ys), len(xs)), np.nan)
+    failed = np.zeros((len(ys), len(xs)), dtype=int)
     for r in rows:
         i, j = ys.index(y(r)), xs.index(x(r))
-        grid[i, j] = np.nanmax([grid[i, j], max_deviation(r)])
-    return xs, ys, grid
+        if r["status"] == GOAL:
+            grid[i, j] = np.nanmax([grid[i, j], max_deviation(r)])
+        else:
+            failed[i, j] += 1
+    return xs, ys, grid, failed
+
+
+def _compared_plants(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The cases of the scenarios the sweep runs on more than one plant (nominal beside mismatch)."""
+    plants: dict[str, set[str]] = {}
+    for r in rows:
+        plants.setdefault(Path(r["parameters"]["scenario"]).stem, set()).add(r["parameters"]["plant"])
+    return [r for r in rows if len(plants[Path(r["parameters"]["scenario"]).stem]) > 1]
 
 
 def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
-    """Per controller: max deviation over mu x speed and over plant x speed (a failed case: inf, shown
-    hatched as 'fail')."""
+    """Per controller: max deviation over mu x speed (every case) and over plant x speed (the
+    scenarios run on more than one plant); a cell's cases that did not reach the goal are counted
+    in it ('n not at goal'), not in its deviation."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -169,21 +183,27 @@ def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
 
     controllers = sorted({r["parameters"]["controller"] for r in rows})
     speed = lambda r: f"{r['parameters']['speed_kmh']:g} km/h"  # noqa: E731
-    views = [("mu", lambda r: "own" if r["parameters"]["mu"] is None else f"{r['parameters']['mu']:g}"),
-             ("plant", lambda r: r["parameters"]["plant"])]
+    views = [("mu (own: the scenario's)", lambda r: "own" if r["parameters"]["mu"] is None
+              else f"{r['parameters']['mu']:g}", lambda group: group),
+             ("plant (scenarios run on both)", lambda r: r["parameters"]["plant"], _compared_plants)]
     fig, axes = plt.subplots(len(controllers), len(views), figsize=(5.5 * len(views), 3.2 * len(controllers)),
                              squeeze=False)
     for row_axes, controller in zip(axes, controllers, strict=True):
         group = [r for r in rows if r["parameters"]["controller"] == controller]
-        for ax, (name, y) in zip(row_axes, views, strict=True):
-            xs, ys, grid = _grid(group, speed, y)
-            shown = np.where(np.isfinite(grid), grid, np.nan)
-            image = ax.imshow(shown, cmap="YlOrRd", aspect="auto", origin="lower")
+        for ax, (name, y, select) in zip(row_axes, views, strict=True):
+            cases = select(group)
+            if not cases:
+                ax.set_axis_off()
+                continue
+            xs, ys, grid, failed = _grid(cases, speed, y)
+            image = ax.imshow(grid, cmap="YlOrRd", aspect="auto", origin="lower")
             for i in range(len(ys)):
                 for j in range(len(xs)):
-                    value = grid[i, j]
-                    ax.text(j, i, "fail" if value == math.inf else _fmt(value, 2), ha="center", va="center",
-                            color="k" if value != math.inf else "b")
+                    text = _fmt(grid[i, j], 2) if np.isfinite(grid[i, j]) else ""
+                    if failed[i, j]:
+                        text += f"\n{failed[i, j]} not at goal"
+                    ax.text(j, i, text.strip() or "-", ha="center", va="center", fontsize=8,
+                            bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none"})
             ax.set_xticks(range(len(xs)), xs)
             ax.set_yticks(range(len(ys)), ys)
             ax.set_ylabel(name)
@@ -245,8 +265,9 @@ def report_markdown(
         "",
         "## Max lateral deviation over road adhesion, plant mismatch and speed",
         "",
-        "Each cell: the largest max |lateral deviation| of the cases in it (over the other axes); "
-        "'fail': a case in it did not reach the goal.",
+        "Each cell: the largest max |lateral deviation| of the cases in it that reached the goal "
+        "(over the other axes), and how many of its cases did not; the plant view shows the "
+        "scenarios the sweep runs on both plants.",
         "",
         f"![heatmaps]({_relative(figures / HEATMAP_FILE, report.parent)})",
         "",
