@@ -139,6 +139,27 @@ def test_the_clearance_corridor_binds_where_an_obstacle_stands_beside_the_line()
     assert clearance.min_centre_clearance_m < active
 
 
+@pytest.mark.parametrize("heading_error_rad", [0.05, -0.14, 0.3])
+def test_the_optimised_path_leaves_the_start_at_the_cars_heading(heading_error_rad: float) -> None:
+    line = _wiggly_line(0.0, 40.0)
+    result = optimize_path(line, _requirement(), 0.25, CorridorQpConfig(), start_yaw_rad=heading_error_rad)
+    assert result.path is not None, result.reason
+    assert result.path.yaw[0] == pytest.approx(heading_error_rad, abs=1e-6)
+    assert (result.path.x[0], result.path.y[0]) == pytest.approx((line.x[0], line.y[0]))
+
+
+def test_a_start_heading_the_corridor_cannot_take_keeps_the_inputs_heading() -> None:
+    # A post just left of the start: turning 0.3 rad left at once would put the body on it.
+    post = CircleObstacle("post", 17.0, 30.0 + VEHICLE.circle_radius_m + 0.3, 0.2)
+    requirement = _requirement((post,))
+    line = _wiggly_line(0.0, 40.0)
+    result = optimize_path(line, requirement, 0.25, CorridorQpConfig(), start_yaw_rad=0.3)
+    assert result.path is not None, result.reason
+    assert result.path.yaw[0] == pytest.approx(0.0, abs=1e-6)
+    beyond = optimize_path(line, requirement, 0.25, CorridorQpConfig(), start_yaw_rad=0.5)
+    assert beyond.path is not None and beyond.path.yaw[0] == pytest.approx(0.0, abs=1e-6)
+
+
 def test_no_room_anywhere_is_a_failure_with_the_reason() -> None:
     wall = tuple(CircleObstacle(f"w{k}", 40.0 + 2.0 * k, 31.0, 1.0) for k in range(5))
     result = optimize_path(_wiggly_line(0.3, 40.0), _requirement(wall), 0.25,

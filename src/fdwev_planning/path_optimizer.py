@@ -20,7 +20,8 @@ that path inside a clearance corridor:
    the linearisation needs d small against the radius), |kappa_i| <= (1 - curvature_margin) /
    R_min, d_0 = 0, d_1 = h tan(psi_0 - psi_r,0), d_2 = 2 d_1 (the start pose: the car's position
    and heading psi_0, which the paper's quintic only approximates, if within
-   ``max_start_heading_correction_rad`` of it, else the input's; the input's start curvature)
+   ``max_start_heading_correction_rad`` of it, else the input's; the input's start curvature; if
+   the QP fails at the car's heading, it is solved again at the input's)
    and d_N = 0 (the goal position; the paper's path leaves the goal heading free too). Solved
    with OSQP.
 4. A quintic spline through the q_i with the car's start heading, the input's start curvature and natural
@@ -81,7 +82,7 @@ class CorridorQpConfig:
         0.2, "added to every clearance the corridor keeps", "m", min=0.0, max=10.0
     )
     max_start_heading_correction_rad: float = tunable(
-        0.1, "the path starts at the car's heading if the paper's path starts within this of it "
+        0.35, "the path starts at the car's heading if the paper's path starts within this of it "
         "(else at the paper's)", "rad", min=0.0, max=1.0,
     )
     curvature_margin: float = tunable(
@@ -264,12 +265,27 @@ def optimize_path(
     """The corridor QP of the module docstring on ``path`` (x, y, yaw, curvature, s).
 
     ``start_yaw_rad`` is the car's heading at the start (None: the input path's); it is kept only
-    within ``max_start_heading_correction_rad`` of the input's start heading.
+    within ``max_start_heading_correction_rad`` of the input's start heading, and only if the QP
+    is solved with it (else the input's start heading is kept).
     """
     correction = 0.0 if start_yaw_rad is None else math.remainder(start_yaw_rad - path.yaw[0], 2.0 * math.pi)
     if abs(correction) > config.max_start_heading_correction_rad:
         correction = 0.0  # a real turn at the start, beyond what an offset of the input can make
-    start_yaw = float(path.yaw[0]) + correction
+    result = _optimize_from(path, requirement, output_step_m, config, float(path.yaw[0]) + correction)
+    if result.path is None and correction != 0.0:
+        # The car's heading asks for more than the corridor gives: the input's start heading.
+        return _optimize_from(path, requirement, output_step_m, config, float(path.yaw[0]))
+    return result
+
+
+def _optimize_from(
+    path: ReferencePath,
+    requirement: ClearanceRequirement,
+    output_step_m: float,
+    config: CorridorQpConfig,
+    start_yaw: float,
+) -> OptimizedPath:
+    """Steps 1-5 of the module docstring, the path leaving the start at ``start_yaw``."""
     x, y, yaw, kappa, s = path.x, path.y, path.yaw, path.curvature, path.s
     kappa_max = (1.0 - config.curvature_margin) / requirement.min_turn_radius_m
     largest = math.nan
