@@ -20,6 +20,7 @@ from sensor_msgs.msg import Imu
 from fdwev_common.graph_contract import SIM_RUN_STATUS
 from fdwev_msgs_py.conversions import stamp_to_ns, wheel_command_to_msg
 from fdwev_node.topics import STREAM_QOS as QOS
+from fdwev_sim.sim_node import START_MATCH_GRACE_S, START_WAIT_REPORT_S
 from ros_harness import NodeProcess, RosGraph
 
 
@@ -254,7 +255,7 @@ def test_sim_waits_for_its_named_status_reader_before_the_first_step(
         ],
     )
     ros_graph.spin_until(lambda: chassis.status.get("run_state") == "waiting", timeout_s=30.0, what="waiting")
-    ros_graph.spin_for(1.0)
+    ros_graph.spin_for(1.5 * START_MATCH_GRACE_S)  # past the grace: an absent named reader still holds
     assert not chassis.samples  # the start node is there, the status reader is not
     watcher_status: list[str] = []
     watcher = ros_graph.node("run_watcher")
@@ -268,10 +269,20 @@ def test_sim_waits_for_its_named_status_reader_before_the_first_step(
     ros_graph.spin_until(lambda: bool(watcher_status), timeout_s=30.0, what="the run status at the watcher")
 
 
+def test_a_sim_waiting_for_an_absent_start_node_names_it(ros_graph, node_process, tmp_path: Path) -> None:
+    proc = node_process("fdwev_sim.sim_node", ["-p", f"scenario:={scenario_file(tmp_path)}",
+                                               "-p", "start_nodes:=[absent_chassis]"])
+    deadline = time.monotonic() + START_WAIT_REPORT_S + 30.0
+    while "still waiting to start: absent_chassis on /vehicle/odom" not in proc.output():
+        assert time.monotonic() < deadline, proc.output()
+        ros_graph.spin_for(0.5)
+
+
 def test_a_status_reader_with_a_namespace_is_refused_at_start(node_process) -> None:
-    proc = node_process("fdwev_sim.sim_node", ["-p", "start_status_reader:=/car1/watcher"])
-    assert proc.process.wait(timeout=30) == 2
-    assert "start_status_reader" in proc.output() and "without a namespace" in proc.output()
+    for bad in ("/car1/watcher", "run watcher"):
+        proc = node_process("fdwev_sim.sim_node", ["-p", f"start_status_reader:={bad}"])
+        assert proc.process.wait(timeout=30) == 2
+        assert "start_status_reader" in proc.output() and "without a namespace" in proc.output()
 
 
 VEHICLE_FILE_TEXT = (Path(__file__).resolve().parents[1] / "config" / "vehicle.yaml").read_text()

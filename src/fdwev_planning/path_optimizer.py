@@ -81,9 +81,11 @@ class CorridorQpConfig:
     corridor_margin_m: float = tunable(
         0.2, "added to every clearance the corridor keeps", "m", min=0.0, max=10.0
     )
+    # The APF walk leaves the start towards the goal, not along the car. Up to this turn the first
+    # two offsets (h tan, 2 h tan) stay below one point spacing, small for the linearised curvature.
     max_start_heading_correction_rad: float = tunable(
-        0.35, "the path starts at the car's heading if the paper's path starts within this of it "
-        "(else at the paper's)", "rad", min=0.0, max=1.0,
+        0.35, "the path starts at the car's heading if the paper's path starts within this of it and "
+        "the corridor takes it (else at the paper's)", "rad", min=0.0, max=1.0,
     )
     curvature_margin: float = tunable(
         0.1, "the QP keeps |kappa| <= (1 - margin) / R_min", min=0.0, max=0.99

@@ -29,8 +29,9 @@ Modes (``mode`` parameter):
   (``ros2 topic echo vehicle/odom``) neither starts the run early nor holds it back (a listed
   reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait). The
   node ``start_status_reader`` (the launcher's run watcher) is waited for the same way on
-  ``/diagnostics``, so whoever judges the run sees its statuses from the first step on, however
-  late discovery matches it.
+  ``/diagnostics``, so whoever judges the run sees its statuses from the first step on when
+  discovery matches it late (within the same grace). While a gate waits, the sim warns every
+  ``START_WAIT_REPORT_S`` naming the nodes it still misses.
 * ``realtime``: one control period per period of wall clock, with the newest valid command;
   a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
 
@@ -57,6 +58,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 from typing import Any
 
@@ -94,9 +96,12 @@ NODE_NAME = contract.SIM_NODE
 MODES = ("lockstep", "realtime")
 #: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
 LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
-#: Wall time after which a listed odometry reader that is still unmatched (an outside one with an
-#: incompatible QoS) no longer holds the start back, once every start node is in [s].
+#: Wall time after which a listed reader of a start gate's topic that is still unmatched (an
+#: outside one with an incompatible QoS) no longer holds the start back, once every named node
+#: is in [s].
 START_MATCH_GRACE_S = 2.0
+#: While the start gates wait, the sim names what it misses this often (wall time) [s].
+START_WAIT_REPORT_S = 10.0
 
 _LEVELS = {
     RunState.WAITING: DiagnosticStatus.OK,
@@ -148,15 +153,20 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
     return specs
 
 
+def _is_node_name(name: Any) -> bool:
+    """A ROS node name without a namespace (letters, digits, underscores; not a digit first)."""
+    return isinstance(name, str) and bool(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name))
+
+
 def _start_nodes_problem(value: Any) -> str | None:
-    if not value or not all(isinstance(n, str) and n and "/" not in n for n in value):
+    if not value or not all(_is_node_name(n) for n in value):
         return f"start_nodes needs at least one node name without a namespace, got {value!r}"
     return None
 
 
 def _start_status_reader_problem(value: Any) -> str | None:
-    if "/" in value:
-        return f"start_status_reader needs a node name without a namespace, got {value!r}"
+    if value and not _is_node_name(value):
+        return f"start_status_reader needs a node name without a namespace ('' for none), got {value!r}"
     return None
 
 
@@ -255,11 +265,12 @@ class SimNode(Node):
         ]))
 
         self._started = False
-        # When each start gate first saw all its named readers (None: not yet).
+        self._start_wait_reported_at = time.monotonic()
         self._start_gates: dict[str, tuple[Any, tuple[str, ...]]] = {
             "start_nodes": (self._odom_pub, tuple(p["start_nodes"])),
             "start_status_reader": (self._diag_pub, tuple(filter(None, [p["start_status_reader"]]))),
         }
+        # When each start gate first saw all its named readers (None: not yet).
         self._start_gates_seen_at: dict[str, float | None] = dict.fromkeys(self._start_gates)
         self._got_first_command = False
         self._step_wall = 0.0  # when the current step was first published
@@ -299,6 +310,9 @@ class SimNode(Node):
             if self._start_nodes_ready(now):
                 self._started = True
                 self._publish_step(now)
+            elif now - self._start_wait_reported_at > START_WAIT_REPORT_S:
+                self._start_wait_reported_at = now
+                self.get_logger().warning(f"still waiting to start: {self._start_gate_missing()}")
             return
         if self._runner.run_state.finished:
             return
@@ -328,6 +342,17 @@ class SimNode(Node):
             )
         if now - self._publish_wall > self._params["resend_period_s"]:
             self._publish_step(now, resend=True)
+
+    def _start_gate_missing(self) -> str:
+        """The named readers that no start gate's topic has yet, e.g. ``tracker on /vehicle/odom``."""
+        missing = []
+        for publisher, names in self._start_gates.values():
+            present = {r.node_name for r in self.get_subscriptions_info_by_topic(publisher.topic_name)
+                       if r.node_namespace == self.get_namespace()}
+            absent = [n for n in names if n not in present]
+            if absent:
+                missing.append(f"{', '.join(absent)} on {publisher.topic_name}")
+        return "; ".join(missing) or "every named reader is there; waiting for discovery to match them"
 
     def _start_nodes_ready(self, now: float) -> bool:
         """Every start gate (``start_nodes`` on odometry, ``start_status_reader`` on

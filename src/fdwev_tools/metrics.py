@@ -74,6 +74,10 @@ class RunMetrics:
     #: planning/goal), and its pose [x m, y m, yaw rad] (None: a bag without them).
     goal_source: str = "unknown"
     goal_pose: list[float] | None = None
+    #: Sim time of the largest |lateral deviation| [s] (a start transient shows as a small value).
+    max_abs_lateral_deviation_time_s: float = math.nan
+    #: Largest |front wheel angle| the tracker commanded [deg] (against its bound: saturation).
+    max_abs_front_wheel_angle_deg: float = math.nan
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -175,7 +179,7 @@ def compute_metrics(
 ) -> RunMetrics:
     """The report's metrics for one run; ``run_params`` (:func:`load_run_params`) gives the
     model-mismatch overrides."""
-    _, deviation = lateral_deviation_series(run)
+    deviation_t, deviation = lateral_deviation_series(run)
     status = run.sim_status
     run_state = status.get("run_state", "unknown")
     chassis = run.chassis_status
@@ -207,6 +211,9 @@ def compute_metrics(
         run_state=run_outcome(run_state, run.faults),
         collisions=int(float(status.get("contacts", "0"))),
         max_abs_lateral_deviation_m=_max_abs(deviation),
+        max_abs_lateral_deviation_time_s=(float(deviation_t[np.argmax(np.abs(deviation))])
+                                          if deviation.size else math.nan),
+        max_abs_front_wheel_angle_deg=math.degrees(_max_abs(run.front_wheel_angle_rad)),
         rms_lateral_deviation_m=float(np.sqrt(np.mean(deviation**2))) if deviation.size else math.nan,
         max_abs_lateral_accel_mps2=_max_abs(run.lateral_accel_mps2),
         planned_max_lateral_accel_mps2=planned_lat,

@@ -44,7 +44,7 @@ from fdwev_common.vehicle_params import load_vehicle_params, vehicle_file_values
 AXIS_DEFAULTS: dict[str, Any] = {
     "scenario": "park",
     "controller": "mpc",
-    "speed_kmh": 30.0,
+    "speed_kmh": None,  # the scenario's own
     "steering_mode": "front",
     "mu": None,
     "plant": "nominal",
@@ -68,6 +68,11 @@ class SpecError(ValueError):
         super().__init__(f"{file}: key '{key}': {reason}")
 
 
+def scenario_name(scenario: str, random_park_seed: int | None) -> str:
+    """The scenario axis' value with ``{random_park_seed}`` filled in."""
+    return scenario.replace("{random_park_seed}", str(random_park_seed))
+
+
 @dataclass(frozen=True)
 class SweepCase:
     """One case: a value on every axis. ``case_id`` is a hash of them, the key of resumption."""
@@ -85,7 +90,7 @@ class SweepCase:
 
     @property
     def scenario_name(self) -> str:
-        return self.scenario.replace("{random_park_seed}", str(self.random_park_seed))
+        return scenario_name(self.scenario, self.random_park_seed)
 
     @property
     def case_id(self) -> str:
@@ -215,12 +220,13 @@ def _expand(matrix: Any, file: str, key: str, plants: dict[str, dict[str, float]
         if "{random_park_seed}" in values["scenario"] and values["random_park_seed"] is None:
             raise SpecError(file, f"{key}.scenario",
                             f"'{values['scenario']}' needs the random_park_seed axis")
-        if values["speed_kmh"] is None:
-            scenario = values["scenario"].replace("{random_park_seed}", str(values["random_park_seed"]))
+        if values["speed_kmh"] is None:  # the scenario's own
+            name = scenario_name(values["scenario"], values["random_park_seed"])
             try:
-                values["speed_kmh"] = load_scenario(scenario).set_speed_kmh
+                own = load_scenario(name).set_speed_kmh
             except ConfigError as exc:
                 raise SpecError(file, f"{key}.scenario", str(exc)) from exc
+            values["speed_kmh"] = _axis_value("speed_kmh", own, file, f"{key}.speed_kmh", plants)
         cases.append(SweepCase(**values, plant_values=plants[values["plant"]]))
     return cases
 
