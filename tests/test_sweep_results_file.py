@@ -34,3 +34,23 @@ def test_worst_cases_are_those_not_at_the_goal_then_the_largest_deviation() -> N
     rows = [_row("ok_small", deviation=0.1), _row("hung", "hung", None), _row("ok_large", deviation=0.5),
             _row("collided", "collision", 0.05)]
     assert [r["case_id"] for r in worst_rows(rows, 3)] == ["hung", "collided", "ok_large"]
+
+
+def test_a_resumed_sweep_says_when_its_rows_ran_on_other_code(tmp_path: Path) -> None:
+    import io
+
+    from fdwev_tools.sweep.case import source_commit
+    from fdwev_tools.sweep.runner import run_sweep
+    from fdwev_tools.sweep.spec import load_spec
+
+    spec_file = tmp_path / "spec.yaml"
+    spec_file.write_text("matrix: {scenario: [short], controller: [cc]}\n")
+    spec = load_spec(spec_file)
+    out = tmp_path / "out"
+    out.mkdir()
+    for case in spec.cases:  # every case done, by older code: nothing left to run
+        ResultsFile(out).append({**_row(case.case_id), "commit": "0ld0ld0"})
+    stream = io.StringIO()
+    rows = run_sweep(spec, out, stream=stream)
+    assert len(rows) == len(spec.cases)
+    assert f"rows of other code (0ld0ld0) kept beside this one's ({source_commit()})" in stream.getvalue()

@@ -39,6 +39,15 @@ LAUNCH_LOG = "launch.log"
 _LAUNCH_END = re.compile(r"^fdwev-launch: (\w+):")
 
 
+def source_commit() -> str:
+    """The project's git commit (short), "unknown" outside a checkout: each row says which code ran it."""
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              check=True, cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def case_dir(out: Path, case: SweepCase) -> Path:
     return out / "cases" / case.case_id
 
@@ -125,7 +134,7 @@ def run_case(
 
         shutil.rmtree(folder)
     row: dict[str, Any] = {"case_id": case.case_id, "label": case.label, "parameters": case.parameters(),
-                           "host": socket.gethostname()}
+                           "host": socket.gethostname(), "commit": source_commit()}
     argv = launch_arguments(case, folder, parameter_overrides, wall_timeout_s)
     if not separate_processes:
         argv.append("--single-process")

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fdwev_tools.sweep.case import run_case
+from fdwev_tools.sweep.case import run_case, source_commit
 from fdwev_tools.sweep.spec import SweepCase, SweepSpec
 
 RESULTS_FILE = "results.jsonl"
@@ -172,6 +172,12 @@ def run_sweep(
     cases = pending_cases(spec, out)
     results = ResultsFile(out)
     progress = Progress(len(cases), len(spec.cases) - len(cases), stream)
+    commit = source_commit()
+    older = {row.get("commit", "unknown") for row in rows_of_spec(spec, out)} - {commit}
+    if older:
+        # Resuming keeps finished rows whatever code made them: say so, never rerun them silently.
+        print(f"sweep: rows of other code ({', '.join(sorted(older))}) kept beside this one's ({commit}); "
+              "a fresh --out runs every case again", file=progress.stream)
 
     def on_row(row: dict[str, Any]) -> None:
         results.append(row)
