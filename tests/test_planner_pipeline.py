@@ -111,3 +111,31 @@ def test_a_required_clearance_the_path_cannot_keep_is_reported() -> None:
 def test_invalid_config_is_rejected() -> None:
     with pytest.raises(ValueError, match="fit_spacing_growth"):
         plan(load_scenario("short"), VEHICLE, dataclasses.replace(PlannerConfig(), fit_spacing_growth=1.0))
+
+
+def test_a_replan_far_off_the_cars_heading_keeps_the_papers_start_rather_than_nearly_stopping() -> None:
+    """Turning a 6 m/s car 19 deg at once would plan it down to walking pace (planned time up by
+    more than ``start_alignment_max_time_increase``): the path keeps the paper's start heading."""
+    from fdwev_planning.planner import planned_time_s
+
+    vehicle = load_vehicle_params()
+    short = load_scenario("short")
+    first = plan(short, vehicle).path
+    i = int(np.searchsorted(first.s, 20.0))
+    start = Pose2D(first.x[i], first.y[i], first.yaw[i])
+    goal = Pose2D(52.0, 10.0, 0.0)
+
+    def replan(config: PlannerConfig):
+        return plan(short, vehicle, config, start=start, goal=goal, initial_speed_mps=6.0)
+
+    config = PlannerConfig()
+    kept = replan(config)
+    always = replan(dataclasses.replace(config, corridor_qp=dataclasses.replace(
+        config.corridor_qp, start_alignment_max_time_increase=100.0)))
+    assert kept.success and always.success
+    assert abs(always.diagnostics.start_heading_error_rad) < 1e-6  # aligned: at the car's heading
+    assert abs(kept.diagnostics.start_heading_error_rad) > math.radians(10.0)  # the paper's start
+    assert kept.path.speed[0] == pytest.approx(6.0)
+    slow = planned_time_s(always.path.s, always.path.speed)
+    quick = planned_time_s(kept.path.s, kept.path.speed)
+    assert slow > (1.0 + config.corridor_qp.start_alignment_max_time_increase) * quick

@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from fdwev_tools.sweep.runner import ResultsFile, read_results, results_path, worst_rows
 
 
@@ -36,6 +38,7 @@ def test_worst_cases_are_those_not_at_the_goal_then_the_largest_deviation() -> N
     assert [r["case_id"] for r in worst_rows(rows, 3)] == ["hung", "collided", "ok_large"]
 
 
+@pytest.mark.ros  # checking the spec's controller reads the tracker's declarations (rclpy)
 def test_a_resumed_sweep_says_when_its_rows_ran_on_other_code(tmp_path: Path) -> None:
     import io
 

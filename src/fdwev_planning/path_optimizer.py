@@ -112,6 +112,12 @@ class CorridorQpConfig:
         0.35, "the path starts at the car's heading if the paper's path starts within this of it and "
         "the corridor takes it (else at the paper's)", "rad", min=0.0, max=1.0,
     )
+    # A start turned onto the car's heading is kept unless its planned time (the speed profile's)
+    # exceeds the paper's start heading's by more than this share (planner.plan_path).
+    start_alignment_max_time_increase: float = tunable(
+        0.2, "largest share of planned time a path may add by leaving the start at the car's heading",
+        min=0.0, max=100.0,
+    )
     curvature_margin: float = tunable(
         0.1, "the QP keeps |kappa| <= (1 - margin) / R_min", min=0.0, max=0.99
     )

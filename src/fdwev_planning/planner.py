@@ -59,7 +59,7 @@ from fdwev_common.scenario import CircleObstacle, Pose2D, Scenario
 from fdwev_common.vehicle_params import VehicleParams
 from fdwev_planning.apf import ApfConfig, ApfResult, InflatedObstacles, plan_apf, remove_detours
 from fdwev_planning.clearance import ClearanceReport, ClearanceRequirement, path_clearance
-from fdwev_planning.path_optimizer import CorridorQpConfig, optimize_path
+from fdwev_planning.path_optimizer import CorridorQpConfig, OptimizedPath, optimize_path
 from fdwev_planning.smoothing import (
     SmoothedPath,
     SmoothingConfig,
@@ -301,6 +301,14 @@ def _smooth_clear(
     return dataclasses.replace(first, attempts=attempts)
 
 
+def planned_time_s(arc_length_m: np.ndarray, speed_mps: np.ndarray) -> float:
+    """Time to drive a speed profile [s] (trapezoidal in 1/V; the stop at the goal counts as its
+    last step's mean speed)."""
+    ds = np.diff(arc_length_m)
+    mean = 0.5 * (speed_mps[1:] + speed_mps[:-1])
+    return float(np.sum(ds / np.maximum(mean, 1e-3)))
+
+
 def plan_path(
     start: Pose2D,
     goal: Pose2D,
@@ -341,12 +349,29 @@ def plan_path(
     arc_length = smoothed.arc_length_m
     t_optimizer = time.perf_counter()
     optimizer_result, max_offset = "off", math.nan
+    def profile(arc: np.ndarray, curvature: np.ndarray) -> SpeedProfile:
+        return plan_speed_profile(arc, curvature, set_speed_mps, initial_speed_mps, road_adhesion_mu,
+                                  vehicle.wheelbase_m, r_min, config.speed)
+
     if config.smoothing.optimizer != "none":
         requirement = clearance_requirement(obstacles, bounds_m, vehicle, config)
-        optimized = optimize_path(
-            ReferencePath(*geometry), requirement, config.smoothing.resample_step_m, config.corridor_qp,
-            start_yaw_rad=start.yaw_rad,
-        )
+
+        def optimize(start_yaw_rad: float | None) -> OptimizedPath:
+            return optimize_path(ReferencePath(*geometry), requirement, config.smoothing.resample_step_m,
+                                 config.corridor_qp, start_yaw_rad=start_yaw_rad)
+
+        optimized = optimize(start.yaw_rad)
+        if optimized.path is not None and abs(optimized.path.yaw[0] - geometry[2][0]) > 1e-6:
+            # Turning onto the car's heading at once can ask for a bend the car may take only far
+            # slower than it drives: then the paper's start heading, if that plan is much quicker.
+            unaligned = optimize(None)
+            if unaligned.path is not None:
+                aligned_s = planned_time_s(optimized.path.s, profile(optimized.path.s,
+                                                                     optimized.path.curvature).speed_mps)
+                unaligned_s = planned_time_s(unaligned.path.s, profile(unaligned.path.s,
+                                                                       unaligned.path.curvature).speed_mps)
+                if aligned_s > (1.0 + config.corridor_qp.start_alignment_max_time_increase) * unaligned_s:
+                    optimized = unaligned
         max_offset = optimized.max_offset_m
         if optimized.path is None:
             optimizer_result = f"fallback to the paper's path: {optimized.reason}"
@@ -355,10 +380,7 @@ def plan_path(
             p = optimized.path
             geometry, arc_length = (p.x, p.y, p.yaw, p.curvature), p.s
     t2 = time.perf_counter()
-    speed = plan_speed_profile(
-        arc_length, geometry[3], set_speed_mps, initial_speed_mps,
-        road_adhesion_mu, vehicle.wheelbase_m, r_min, config.speed,
-    )
+    speed = profile(arc_length, geometry[3])
     t3 = time.perf_counter()
     path = ReferencePath(*geometry, speed.speed_mps, speed.acceleration_mps2)
     t4 = time.perf_counter()
