@@ -242,7 +242,7 @@ def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
     speed = lambda r: float(r["parameters"]["speed_kmh"])  # noqa: E731
     views = [("road adhesion mu", _mu, lambda group: group),
              ("plant (scenarios run on both)", lambda r: r["parameters"]["plant"], _compared_plants)]
-    fig, axes = plt.subplots(len(controllers), len(views), figsize=(5.5 * len(views), 3.2 * len(controllers)),
+    fig, axes = plt.subplots(len(controllers), len(views), figsize=(6.5 * len(views), 3.4 * len(controllers)),
                              squeeze=False)
     for row_axes, controller in zip(axes, controllers, strict=True):
         group = [r for r in rows if r["parameters"]["controller"] == controller]
@@ -259,8 +259,8 @@ def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
                     if failed[i, j] > refused[i, j]:
                         text += f"\n{failed[i, j] - refused[i, j]} not at goal"
                     if refused[i, j]:
-                        text += f"\n{refused[i, j]} refused by the planner"
-                    ax.text(j, i, text.strip() or "-", ha="center", va="center", fontsize=8,
+                        text += f"\n{refused[i, j]} refused"
+                    ax.text(j, i, text.strip() or "-", ha="center", va="center", fontsize=7,
                             bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none"})
             ax.set_xticks(range(len(xs)), [f"{v:g} km/h" for v in xs])
             ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else v for v in ys])
@@ -317,9 +317,9 @@ def report_markdown(
         "## Max lateral deviation over road adhesion, plant mismatch and speed",
         "",
         "Each cell: the largest max |lateral deviation| of the cases in it that reached the goal "
-        "(over the other axes), how many of its cases did not, and how many the planner refused; the "
-        "plant view shows the scenarios the sweep runs on both plants. The tables' max dev is over "
-        "every case that ran, at the goal or not.",
+        "(over the other axes), how many of its cases did not, and how many of those the planner "
+        "refused; the plant view shows the scenarios the sweep runs on both plants. The tables' max "
+        "dev is over every case that ran, at the goal or not.",
         "",
         f"![heatmaps]({_relative(figures / HEATMAP_FILE, report.parent)})",
         "",
