@@ -198,15 +198,15 @@ class MpcTracker:
     @staticmethod
     def _invalid_field(inp: TrackingInput) -> str | None:
         p = inp.preview
-        fields = {
-            "stamp_s": inp.stamp_s, "vx_mps": inp.vx_mps, "vy_mps": inp.vy_mps,
-            "yaw_rate_radps": inp.yaw_rate_radps,
-            "preview.lateral_deviation_m": p.lateral_deviation_m,
-            "preview.heading_error_rad": p.heading_error_rad,
-            "preview.arc_length_m": p.arc_length_m,
-            "preview.preview_distance_m": p.preview_distance_m,
-        }
-        for name, value in fields.items():
+        fields = (
+            ("stamp_s", inp.stamp_s), ("vx_mps", inp.vx_mps), ("vy_mps", inp.vy_mps),
+            ("yaw_rate_radps", inp.yaw_rate_radps),
+            ("preview.lateral_deviation_m", p.lateral_deviation_m),
+            ("preview.heading_error_rad", p.heading_error_rad),
+            ("preview.arc_length_m", p.arc_length_m),
+            ("preview.preview_distance_m", p.preview_distance_m),
+        )
+        for name, value in fields:
             if not math.isfinite(value):
                 return f"{name}={value}"
         if p.preview_distance_m < 0.0:
@@ -363,7 +363,6 @@ class MpcTracker:
         self.last_qp, self.last_solution = qp, solution
         if not solution.accepted:
             return self._fallback(inp.stamp_s, elapsed, solution.status, vx, solution.iterations)
-        sequence = qp.steering_sequence(solution.input_changes)
         fraction = min(elapsed / cfg.sample_time_s, 1.0)
         angle, clipped = self._clip_to_input_limits(
             self._steer_rad + fraction * float(solution.input_changes[0]), elapsed
@@ -374,7 +373,7 @@ class MpcTracker:
             rear_change = float(solution.input_changes[cfg.control_horizon])
             rear, rear_clipped = self._clip_axle(self._rear_rad + fraction * rear_change, elapsed, "rear")
             clipped += rear_clipped
-        self._plan = _Plan(inp.stamp_s, np.concatenate(([self._steer_rad], sequence)), rear_plan)
+        self._plan = _Plan(inp.stamp_s, qp.steering_plan(solution.input_changes), rear_plan)
         active = qp.active_constraints(solution.input_changes, solution.slack)
         active += tuple(name for name in clipped if name not in active)
         return self._output(

@@ -213,6 +213,22 @@ def power_columns(ad: np.ndarray, columns: np.ndarray, count: int) -> np.ndarray
     return out
 
 
+@njit(cache=True)
+def _front_model_outputs(
+    c4: np.ndarray, d4: np.ndarray, lf_m: float, vx: float, c: np.ndarray, d: np.ndarray
+) -> None:
+    """C (5x4) and D (5x2) of :func:`build_error_model`, in place: the four outputs of
+    ``LinearBicycle.error_outputs`` (``c4``, ``d4``), then the front tyre slip angle
+    alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x (linear tyre region)."""
+    c[:] = 0.0
+    d[:] = 0.0
+    c[:4] = c4
+    d[:4] = d4
+    c[FRONT_SLIP_ANGLE, 1] = -1.0 / vx
+    c[FRONT_SLIP_ANGLE, 3] = -lf_m / vx
+    d[FRONT_SLIP_ANGLE, 0] = 1.0
+
+
 def build_error_model(
     bicycle: LinearBicycle,
     vx_mps: float,
@@ -226,14 +242,9 @@ def build_error_model(
     a, b = bicycle.error_dynamics(vx, rear_ratio)
     ad, bd = discretise_zoh(a, b, sample_time_s)
     c4, d4 = bicycle.error_outputs(vx, preview_distance_m, rear_ratio)
-    c = np.zeros((5, 4))
-    d = np.zeros((5, 2))
-    c[:4] = c4
-    d[:4] = d4
-    # Front tyre slip angle alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x (linear tyre region).
-    c[FRONT_SLIP_ANGLE, 1] = -1.0 / vx
-    c[FRONT_SLIP_ANGLE, 3] = -bicycle.lf_m / vx
-    d[FRONT_SLIP_ANGLE, 0] = 1.0
+    c = np.empty((5, 4))
+    d = np.empty((5, 2))
+    _front_model_outputs(c4, d4, bicycle.lf_m, vx, c, d)
     return DiscreteErrorModel(
         vx, preview_distance_m, sample_time_s, ad, bd[:, 0].copy(), bd[:, 1].copy(),
         c, d[:, 0].copy(), d[:, 1].copy(),
@@ -322,6 +333,76 @@ class Predictor:
         )
         return free, response
 
+    def predict_front_model(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        c4: np.ndarray,
+        d4: np.ndarray,
+        lf_m: float,
+        vx_model_mps: float,
+        sample_time_s: float,
+        state: np.ndarray,
+        previous_steer_rad: float,
+        demand_radps: np.ndarray,
+        preview_distance_m: float,
+        side_slip_per_yaw_rate_s: float,
+        free: np.ndarray,
+        response: np.ndarray,
+        reference: np.ndarray,
+    ) -> None:
+        """:func:`build_error_model` from its continuous A, B (``LinearBicycle.error_dynamics``)
+        and C, D (``LinearBicycle.error_outputs``) at ``vx_model_mps`` (:func:`model_speed_mps`),
+        then :meth:`predict` and :func:`reference_outputs`, in one compiled call into ``free``
+        (Np, 5), ``response`` (Np, 5, Nc) and ``reference`` (Np, 4): the same arithmetic as
+        those functions, without the per-tick Python objects in between."""
+        _predict_front_model(
+            a, b, c4, d4, lf_m, vx_model_mps, sample_time_s, state, float(previous_steer_rad), demand_radps,
+            preview_distance_m, side_slip_per_yaw_rate_s, self._toeplitz_index, self._input_lag, free,
+            response, reference,
+        )
+
+
+@njit(cache=True)
+def _predict_front_model(
+    a: np.ndarray,
+    b: np.ndarray,
+    c4: np.ndarray,
+    d4: np.ndarray,
+    lf_m: float,
+    vx: float,
+    sample_time_s: float,
+    state: np.ndarray,
+    previous_steer_rad: float,
+    demand_radps: np.ndarray,
+    preview_distance_m: float,
+    side_slip_per_yaw_rate_s: float,
+    toeplitz_index: np.ndarray,
+    input_lag: np.ndarray,
+    free: np.ndarray,
+    response: np.ndarray,
+    reference: np.ndarray,
+) -> None:
+    """:meth:`Predictor.predict_front_model`: ZOH (:func:`_zoh_exponential`), the outputs
+    (:func:`_front_model_outputs`), :func:`_predict_outputs` and :func:`_fill_reference`."""
+    n = a.shape[0]
+    phi = _zoh_exponential(a, b, sample_time_s)
+    ad = phi[:n, :n].copy()
+    columns = np.empty((n, 3))
+    for i in range(n):
+        columns[i, 0] = phi[i, n]
+        columns[i, 1] = phi[i, n + 1]
+        columns[i, 2] = state[i]
+    n_out = free.shape[1]
+    c = np.empty((n_out, n))
+    d = np.empty((n_out, 2))
+    _front_model_outputs(c4, d4, lf_m, vx, c, d)
+    _predict_outputs(
+        ad, columns, c, d[:, 0].copy(), d[:, 1].copy(), np.zeros(n_out), previous_steer_rad, 0.0,
+        demand_radps, toeplitz_index, input_lag, free, response,
+    )
+    _fill_reference(vx, preview_distance_m, demand_radps, side_slip_per_yaw_rate_s, reference)
+
 
 @intrinsic
 def _fused_multiply_add(typingctx, x, y, z):
@@ -351,6 +432,21 @@ def blas_order_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
             for k in range(inner):
                 total = _fused_multiply_add(x[i, k], y[k, j], total)
             out[i, j] = total
+
+
+@njit(cache=True)
+def blas_order_transposed_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """``out = x.T @ y`` with :func:`blas_order_matmul`'s chains (each element's in order over
+    the rows of x and y), the rows taken one after another so that the chains of all elements
+    run side by side on contiguous rows (faster for tall x, y; the same bits)."""
+    inner, rows = x.shape
+    cols = y.shape[1]
+    out[:] = 0.0
+    for k in range(inner):
+        for i in range(rows):
+            xki = x[k, i]
+            for j in range(cols):
+                out[i, j] = _fused_multiply_add(xki, y[k, j], out[i, j])
 
 
 @njit(cache=True)
@@ -485,11 +581,26 @@ def reference_outputs(
     vx = model_speed_mps(vx_mps)
     if side_slip_per_yaw_rate_s is None:
         side_slip_per_yaw_rate_s = bicycle.side_slip_per_yaw_rate_s(vx)
-    ref = np.zeros((demand_radps.size, NUM_WEIGHTED_OUTPUTS))
-    ref[:, HEADING_ERROR] = side_slip_per_yaw_rate_s * demand_radps
-    ref[:, PREVIEW_DEVIATION] = preview_distance_m**2 * demand_radps / (2.0 * vx)
-    ref[:, YAW_RATE] = demand_radps
+    ref = np.empty((demand_radps.size, NUM_WEIGHTED_OUTPUTS))
+    _fill_reference(
+        float(vx), float(preview_distance_m), demand_radps, float(side_slip_per_yaw_rate_s), ref
+    )
     return ref
+
+
+@njit(cache=True)
+def _fill_reference(
+    vx: float, preview_distance_m: float, demand_radps: np.ndarray, side_slip_per_yaw_rate_s: float,
+    reference: np.ndarray,
+) -> None:
+    """:func:`reference_outputs` into ``reference`` (Np, 4), ``vx`` the model speed."""
+    preview_squared = preview_distance_m**2
+    for i in range(demand_radps.size):
+        demand = demand_radps[i]
+        reference[i, LATERAL_DEVIATION] = 0.0
+        reference[i, HEADING_ERROR] = side_slip_per_yaw_rate_s * demand
+        reference[i, PREVIEW_DEVIATION] = preview_squared * demand / (2.0 * vx)
+        reference[i, YAW_RATE] = demand
 
 
 def preview_yaw_rate_demand(
@@ -502,19 +613,48 @@ def preview_yaw_rate_demand(
     since the actual speed maps arc length to time). Beyond the path's end the path runs straight
     on (kappa = 0).
     """
+    demand = np.empty(steps)
+    _fill_yaw_rate_demand(
+        path.s, path.speed, path.curvature, float(arc_length_m), float(vx_mps), float(sample_time_s), demand
+    )
+    return demand
+
+
+@njit(cache=True)
+def _fill_yaw_rate_demand(
+    path_s: np.ndarray,
+    path_speed: np.ndarray,
+    path_curvature: np.ndarray,
+    arc_length_m: float,
+    vx_mps: float,
+    sample_time_s: float,
+    demand: np.ndarray,
+) -> None:
+    """:func:`preview_yaw_rate_demand` into ``demand`` (numpy's interpolation, numba's copy of it;
+    the running sum in order)."""
+    steps = demand.size
     speed_now = max(vx_mps, 0.0)
-    offsets = np.arange(steps) * sample_time_s
-    profile_here = float(np.interp(arc_length_m, path.s, path.speed))
-    # First pass at the current speed to locate the profile; second pass integrates it.
-    s_guess = arc_length_m + speed_now * offsets
-    speeds = np.maximum(speed_now + np.interp(s_guess, path.s, path.speed) - profile_here, 0.0)
+    profile_here = np.interp(arc_length_m, path_s, path_speed)
+    s_guess = np.empty(steps)
+    for m in range(steps):
+        s_guess[m] = arc_length_m + speed_now * (m * sample_time_s)
+    speeds = np.interp(s_guess, path_s, path_speed)
+    for m in range(steps):
+        speeds[m] = max(speed_now + speeds[m] - profile_here, 0.0)
     arc = np.empty(steps)
     arc[0] = arc_length_m
-    np.cumsum(speeds[:-1] * sample_time_s, out=arc[1:])
-    arc[1:] += arc_length_m
-    curvature = np.interp(arc, path.s, path.curvature)
-    curvature[arc > path.length_m] = 0.0
-    return curvature * speeds
+    total = 0.0
+    for m in range(1, steps):
+        total = total + speeds[m - 1] * sample_time_s
+        arc[m] = total
+    for m in range(1, steps):
+        arc[m] = arc[m] + arc_length_m
+    curvature = np.interp(arc, path_s, path_curvature)
+    length_m = path_s[-1]
+    for m in range(steps):
+        if arc[m] > length_m:
+            curvature[m] = 0.0
+        demand[m] = curvature[m] * speeds[m]
 
 
 def predict_state_over_delay(

@@ -42,9 +42,9 @@ from fdwev_control.mpc_model import (
     YAW_RATE,
     DiscreteErrorModel,
     Predictor,
-    blas_order_matmul,
-    build_error_model,
+    blas_order_transposed_matmul,
     build_free_rear_error_model,
+    model_speed_mps,
     reference_outputs,
 )
 
@@ -157,22 +157,29 @@ class CondensedQp:
         """A sufficient test that the hard problem is infeasible: some predicted |dy(k+i)| stays
         beyond the bound even if every move went at its rate bound in the helpful direction
         (typically: the car is already more than the bound off the path)."""
-        n_c = self.num_moves
         rates = self.move_rate_bounds
         if rates is None:
             rate_groups = ("front_wheel_angle_rate", "rear_wheel_angle_rate")
             rates = np.concatenate([self.upper[self.groups[g]] for g in rate_groups if g in self.groups])
-        rows = self.groups["lateral_deviation_upper"]
-        dy_response = self.constraint_matrix[rows, :n_c]
-        reach = np.abs(dy_response) @ rates
-        bound = self.upper[rows] + self.free_outputs[:, LATERAL_DEVIATION]  # = dy_max
-        return bool(np.any(np.abs(self.free_outputs[:, LATERAL_DEVIATION]) - reach > bound))
+        return _bound_unreachable(
+            self.constraint_matrix, self.upper, self.free_outputs,
+            self.groups["lateral_deviation_upper"].start, np.asarray(rates, dtype=float),
+        )
 
     def steering_sequence(self, input_changes: np.ndarray) -> np.ndarray:
         """Absolute front wheel angles u(k..k+Nc-1) of a dU sequence."""
         if self.free_rear:
             return self.previous_steer_rad + np.cumsum(input_changes[: self.control_horizon])
         return self.previous_steer_rad + np.cumsum(input_changes)
+
+    def steering_plan(self, input_changes: np.ndarray) -> np.ndarray:
+        """u(k-1), then :meth:`steering_sequence` (the plan's knots)."""
+        n_c = self.control_horizon
+        plan = np.empty(n_c + 1)
+        plan[0] = self.previous_steer_rad
+        np.cumsum(input_changes[:n_c], out=plan[1:])
+        plan[1:] += self.previous_steer_rad
+        return plan
 
     def rear_sequence(self, input_changes: np.ndarray) -> np.ndarray:
         """Free rear steering: absolute rear wheel angles u_r(k..k+Nc-1) of a dU sequence."""
@@ -189,20 +196,66 @@ class CondensedQp:
         z = np.empty(self.constraint_matrix.shape[1])
         z[:-1] = input_changes
         z[-1] = slack
-        values = self.constraint_matrix @ z
-        tol = ACTIVE_RELATIVE_TOLERANCE * self.bound_scale
-        at_bound = (values - self.lower <= tol) | (self.upper - values <= tol)
-        starts = [rows.start for rows in self.groups.values()]
-        group_at_bound = np.logical_or.reduceat(at_bound, starts)
+        starts = np.array([rows.start for rows in self.groups.values()], dtype=np.int64)
+        group_at_bound = np.empty(starts.size, dtype=np.bool_)
+        _groups_at_bound(
+            self.constraint_matrix, z, self.lower, self.upper, self.bound_scale, ACTIVE_RELATIVE_TOLERANCE,
+            starts, group_at_bound,
+        )
         names: list[str] = []
-        for name, hit in zip(self.groups, group_at_bound, strict=True):
+        for name, hit in zip(self.groups, group_at_bound.tolist(), strict=True):
             if hit and name != "lateral_deviation_slack":
                 base = "lateral_deviation" if name.startswith("lateral_deviation") else name
                 if base not in names:
                     names.append(base)
-        if slack > ACTIVE_RELATIVE_TOLERANCE * self.bound_scale[self.groups["lateral_deviation_slack"]][0]:
+        if slack > ACTIVE_RELATIVE_TOLERANCE * self.bound_scale[self.groups["lateral_deviation_slack"].start]:
             names.append("lateral_deviation_slack")
         return tuple(names)
+
+
+@njit(cache=True)
+def _bound_unreachable(
+    constraint_matrix: np.ndarray, upper: np.ndarray, free: np.ndarray, first_row: int, rates: np.ndarray
+) -> bool:
+    """:meth:`CondensedQp.lateral_deviation_bound_unreachable`: with the |dy| rows' reach
+    ``sum_j |S_dy[i, j]| rate_j`` and dy_max = upper + free dy of the upper rows, whether some
+    ``|free dy(k+i)| - reach > dy_max``."""
+    for i in range(free.shape[0]):
+        row = first_row + i
+        reach = 0.0
+        for j in range(rates.size):
+            reach += abs(constraint_matrix[row, j]) * rates[j]
+        dy = free[i, LATERAL_DEVIATION]
+        if abs(dy) - reach > upper[row] + dy:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _groups_at_bound(
+    constraint_matrix: np.ndarray,
+    z: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    bound_scale: np.ndarray,
+    relative_tolerance: float,
+    starts: np.ndarray,
+    hit: np.ndarray,
+) -> None:
+    """Per constraint group (rows from ``starts[g]`` to the next start), whether a row of
+    ``A z`` lies within ``relative_tolerance * bound_scale`` of its lower or upper bound."""
+    rows = constraint_matrix.shape[0]
+    for group in range(starts.size):
+        stop = starts[group + 1] if group + 1 < starts.size else rows
+        hit[group] = False
+        for row in range(starts[group], stop):
+            value = 0.0
+            for j in range(z.size):
+                value += constraint_matrix[row, j] * z[j]
+            tolerance = relative_tolerance * bound_scale[row]
+            if value - lower[row] <= tolerance or upper[row] - value <= tolerance:
+                hit[group] = True
+                break
 
 
 def constraint_layout(
@@ -307,10 +360,51 @@ def _weighted_hessian(
             for j in range(moves):
                 s_w[row, j] = response[i, output, j]
                 qs[row, j] = q_diag[row] * s_w[row, j]
-    blas_order_matmul(s_w.T, qs, hessian)
+    blas_order_transposed_matmul(s_w, qs, hessian)
     for a in range(moves):
         for b in range(moves):
             hessian[a, b] = hessian[a, b] + input_hessian[a, b]
+
+
+@njit(cache=True)
+def _condense(
+    response: np.ndarray,
+    free: np.ndarray,
+    reference: np.ndarray,
+    weighted: np.ndarray,
+    q_diag: np.ndarray,
+    input_hessian: np.ndarray,
+    qs: np.ndarray,
+    hessian: np.ndarray,
+    error: np.ndarray,
+    template: np.ndarray,
+    lower_template: np.ndarray,
+    upper_template: np.ndarray,
+    output_rows: np.ndarray,
+    output_bounds: np.ndarray,
+    angle_rows: np.ndarray,
+    angle_bounds: np.ndarray,
+    angle_rate_cumsum: np.ndarray,
+    previous_angles: np.ndarray,
+    a: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> None:
+    """One tick's condensing and constraints in one call: :func:`_weighted_hessian`, then the
+    constraint matrix and bounds from their templates with the wheel-angle rows of each axle
+    (``|u(k+j)| <= bound``, after a reset outside the bound the fastest return:
+    ``max(bound, |u(k-1)| - cumulative rate bound)``, minus u(k-1)) and :func:`_set_output_rows`."""
+    _weighted_hessian(response, free, reference, weighted, q_diag, input_hessian, qs, hessian, error)
+    a[:] = template
+    lower[:] = lower_template
+    upper[:] = upper_template
+    for axle in range(angle_rows.size):
+        previous = previous_angles[axle]
+        for j in range(angle_rate_cumsum.shape[1]):
+            bound = max(angle_bounds[axle], abs(previous) - angle_rate_cumsum[axle, j])
+            lower[angle_rows[axle] + j] = -bound - previous
+            upper[angle_rows[axle] + j] = bound - previous
+    _set_output_rows(a, lower, upper, response, free, output_rows, output_bounds)
 
 
 class CondensedQpBuilder:
@@ -393,8 +487,53 @@ class CondensedQpBuilder:
         }
         self._output_bounds = np.array([output_bounds[name] for name in output_groups])
         self._yaw_rate_bound = list(output_groups).index("yaw_rate")
+        # The wheel-angle groups per axle: first row, angle bound, cumulative rate bound.
+        axles = [(g["front_wheel_angle"].start, config.max_front_wheel_angle_rad, self._rate_cumsum)]
+        if self.free_rear:
+            axles.append(
+                (g["rear_wheel_angle"].start, config.max_rear_wheel_angle_rad, self._rear_rate_cumsum)
+            )
+        self._angle_rows = np.array([row for row, _, _ in axles], dtype=np.int64)
+        self._angle_bounds = np.array([bound for _, bound, _ in axles])
+        self._angle_rate_cumsum = np.array([cumsum for _, _, cumsum in axles])
         # Compiles (or loads from numba's cache) the numba kernels now rather than on the first tick.
         self.build(np.zeros(4), 0.0, 10.0, 0.0, np.zeros(n_p))
+
+    def _predict(
+        self,
+        model: DiscreteErrorModel | None,
+        state: np.ndarray,
+        previous_steer_rad: float,
+        vx_mps: float,
+        preview_distance_m: float,
+        demand_radps: np.ndarray,
+        rear_ratio: float,
+        previous_rear_rad: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(free outputs, S, references) from a given model, or with free rear steering."""
+        cfg = self.config
+        n_p = cfg.prediction_horizon
+        if self.free_rear:
+            if model is None:
+                model = build_free_rear_error_model(
+                    self.bicycle, vx_mps, preview_distance_m, cfg.sample_time_s
+                )
+            free, response = self.predictor.predict(
+                model, state, previous_steer_rad, demand_radps, previous_rear_rad
+            )
+            # The target is zero side-slip, so exact tracking has dphi = 0.
+            reference = np.zeros((n_p, len(FREE_REAR_WEIGHTED_OUTPUTS)))
+            reference[:, :NUM_WEIGHTED_OUTPUTS] = reference_outputs(
+                self.bicycle, vx_mps, preview_distance_m, demand_radps, 0.0
+            )
+            return free, response, reference
+        assert model is not None
+        free, response = self.predictor.predict(model, state, previous_steer_rad, demand_radps)
+        slip_per_yaw_rate = self.bicycle.side_slip_per_yaw_rate_s(vx_mps, rear_ratio)
+        reference = reference_outputs(
+            self.bicycle, vx_mps, preview_distance_m, demand_radps, slip_per_yaw_rate
+        )
+        return free, response, reference
 
     def build(
         self,
@@ -415,34 +554,39 @@ class CondensedQpBuilder:
         n_p, n_c = cfg.prediction_horizon, cfg.control_horizon
         if demand_radps.shape != (n_p,):
             raise ValueError(f"demand_radps must have {n_p} values, got shape {demand_radps.shape}")
-        if self.free_rear:
-            if model is None:
-                model = build_free_rear_error_model(
-                    self.bicycle, vx_mps, preview_distance_m, cfg.sample_time_s
-                )
-            free, response = self.predictor.predict(
-                model, state, previous_steer_rad, demand_radps, previous_rear_rad
-            )
-            # The target is zero side-slip, so exact tracking has dphi = 0.
-            reference = np.zeros((n_p, len(FREE_REAR_WEIGHTED_OUTPUTS)))
-            reference[:, :NUM_WEIGHTED_OUTPUTS] = reference_outputs(
-                self.bicycle, vx_mps, preview_distance_m, demand_radps, 0.0
+        n_moves = self._input_hessian.shape[0]
+        if self.free_rear or model is not None:
+            free, response, reference = self._predict(
+                model, state, previous_steer_rad, vx_mps, preview_distance_m, demand_radps, rear_ratio,
+                previous_rear_rad,
             )
         else:
-            if model is None:
-                model = build_error_model(
-                    self.bicycle, vx_mps, preview_distance_m, cfg.sample_time_s, rear_ratio
-                )
-            free, response = self.predictor.predict(model, state, previous_steer_rad, demand_radps)
-            slip_per_yaw_rate = self.bicycle.side_slip_per_yaw_rate_s(vx_mps, rear_ratio)
-            reference = reference_outputs(
-                self.bicycle, vx_mps, preview_distance_m, demand_radps, slip_per_yaw_rate
+            # Front or scheduled rear steering: model, prediction and references in one compiled call.
+            vx_model = model_speed_mps(vx_mps)
+            a_cont, b_cont = self.bicycle.error_dynamics(vx_model, rear_ratio)
+            c4, d4 = self.bicycle.error_outputs(vx_model, preview_distance_m, rear_ratio)
+            free = np.empty((n_p, FRONT_SLIP_ANGLE + 1))  # the front model's five outputs
+            response = np.empty((n_p, free.shape[1], n_c))
+            reference = np.empty((n_p, NUM_WEIGHTED_OUTPUTS))
+            self.predictor.predict_front_model(
+                a_cont, b_cont, c4, d4, self.bicycle.lf_m, float(vx_model), cfg.sample_time_s, state,
+                previous_steer_rad, demand_radps, float(preview_distance_m),
+                self.bicycle.side_slip_per_yaw_rate_s(vx_mps, rear_ratio), free, response, reference,
             )
-        qs = np.empty((self._q_diag.size, response.shape[2]))
-        hessian = np.empty((response.shape[2], response.shape[2]))
+        qs = np.empty((self._q_diag.size, n_moves))
+        hessian = np.empty((n_moves, n_moves))
         error = np.empty(self._q_diag.size)
-        _weighted_hessian(
-            response, free, reference, self._weighted, self._q_diag, self._input_hessian, qs, hessian, error
+        a = np.empty_like(self._template)
+        lower = np.empty_like(self._lower)
+        upper = np.empty_like(self._upper)
+        yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
+        bounds = self._output_bounds
+        bounds[self._yaw_rate_bound] = yaw_max
+        previous = np.array([previous_steer_rad, previous_rear_rad][: self._angle_rows.size], dtype=float)
+        _condense(
+            response, free, reference, self._weighted, self._q_diag, self._input_hessian, qs, hessian, error,
+            self._template, self._lower, self._upper, self._output_rows, bounds, self._angle_rows,
+            self._angle_bounds, self._angle_rate_cumsum, previous, a, lower, upper,
         )
         gradient = 2.0 * (qs.T @ error)
         constant = float(error @ (self._q_diag * error))
@@ -450,25 +594,7 @@ class CondensedQpBuilder:
             # ||U||_Ru with U = Gamma u(k-1) + Lambda dU (front angle only).
             gradient[:n_c] -= 2.0 * cfg.weight_input * previous_steer_rad * self._lower_ones.sum(axis=0)
             constant += cfg.weight_input * n_c * previous_steer_rad**2
-
         g = self.groups
-        a = self._template.copy()
-        lower = self._lower.copy()
-        upper = self._upper.copy()
-        # After a reset outside the angle bound, allow the fastest return instead of infeasibility.
-        angle_bound = np.maximum(cfg.max_front_wheel_angle_rad, abs(previous_steer_rad) - self._rate_cumsum)
-        lower[g["front_wheel_angle"]] = -angle_bound - previous_steer_rad
-        upper[g["front_wheel_angle"]] = angle_bound - previous_steer_rad
-        if self.free_rear:
-            rear_bound = np.maximum(
-                cfg.max_rear_wheel_angle_rad, abs(previous_rear_rad) - self._rear_rate_cumsum
-            )
-            lower[g["rear_wheel_angle"]] = -rear_bound - previous_rear_rad
-            upper[g["rear_wheel_angle"]] = rear_bound - previous_rear_rad
-        yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
-        bounds = self._output_bounds
-        bounds[self._yaw_rate_bound] = yaw_max
-        _set_output_rows(a, lower, upper, response, free, self._output_rows, bounds)
         scale = self._scale.copy()
         scale[g["yaw_rate"]] = yaw_max
 
@@ -516,6 +642,50 @@ class QpSolution:
     hard_infeasible: bool = False
 
 
+@njit(cache=True)
+def _osqp_data(
+    hessian: np.ndarray,
+    gradient: np.ndarray,
+    constraint_matrix: np.ndarray,
+    lower_bounds: np.ndarray,
+    upper_bounds: np.ndarray,
+    p_rows: np.ndarray,
+    p_cols: np.ndarray,
+    a_rows: np.ndarray,
+    a_cols: np.ndarray,
+    slack_entries_start: int,
+    cost_scale: float,
+    slack_weight: float,
+    slack_scale: float,
+    pinned_slack_row: int,
+    infinity: float,
+    q: np.ndarray,
+    p_x: np.ndarray,
+    a_x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> None:
+    """One solve's OSQP data in place (:meth:`OsqpCondensedSolver.solve_once`): q = -c M,
+    P's values 2 c N (upper triangle, CSC order) and 2 c rho s^2 for the slack, A's values in
+    CSC order with the slack column times s, the bounds clipped to OSQP's infinity and the slack
+    row's upper bound 0 when ``pinned_slack_row`` >= 0 (c the cost scale, s the slack scale)."""
+    for i in range(gradient.size):
+        q[i] = -cost_scale * gradient[i]
+    twice_scale = 2.0 * cost_scale
+    for e in range(p_rows.size):
+        p_x[e] = twice_scale * hessian[p_rows[e], p_cols[e]]
+    p_x[p_rows.size] = twice_scale * slack_weight * slack_scale**2
+    for e in range(a_rows.size):
+        a_x[e] = constraint_matrix[a_rows[e], a_cols[e]]
+    for e in range(slack_entries_start, a_rows.size):
+        a_x[e] = a_x[e] * slack_scale
+    for row in range(lower.size):
+        lower[row] = max(lower_bounds[row], -infinity)
+        upper[row] = min(upper_bounds[row], infinity)
+    if pinned_slack_row >= 0:
+        upper[pinned_slack_row] = 0.0
+
+
 class OsqpCondensedSolver:
     """OSQP set up once for the fixed sparsity of the QP; each solve updates values only
     (q, l, u, and the values of P and A) and warm-starts from the last accepted solution.
@@ -541,13 +711,12 @@ class OsqpCondensedSolver:
         # The non-zeros in CSC data order (column by column) as flat positions in the row-major
         # dense matrices they are taken from: A from the QP's constraint matrix, P's dU block
         # (its upper triangle) from N; P's last entry is the slack's own (n_c, n_c) entry.
-        a_rows, a_cols = np.nonzero(self._a_mask.T)[::-1]
-        self._a_take = a_rows * self._n + a_cols
-        # CSC data positions of the slack column (the last column: the last entries).
-        self._slack_entries = slice(self._a_take.size - int(self._a_mask[:, n_c].sum()), None)
-        p_rows, p_cols = np.nonzero(self._p_mask[:n_c, :n_c].T)[::-1]
-        self._p_take = p_rows * n_c + p_cols
-        self._p_x = np.empty(self._p_take.size + 1)
+        self._a_rows, self._a_cols = np.nonzero(self._a_mask.T)[::-1]
+        # CSC data position of the slack column's first entry (the last column: the last entries).
+        self._slack_entries_start = self._a_rows.size - int(self._a_mask[:, n_c].sum())
+        self._p_rows, self._p_cols = np.nonzero(self._p_mask[:n_c, :n_c].T)[::-1]
+        self._p_x = np.empty(self._p_rows.size + 1)
+        self._a_x = np.empty(self._a_rows.size)
         self._q = np.zeros(self._n)
         rows = self._a_mask.shape[0]
         self._l = np.empty(rows)
@@ -582,18 +751,14 @@ class OsqpCondensedSolver:
     def solve_once(self, qp: CondensedQp, allow_slack: bool) -> QpSolution:
         """One OSQP solve; with ``allow_slack=False`` the slack is pinned to 0 (the hard problem)."""
         n_c = self._n - 1
-        q = self._q
-        q[:n_c] = -self._cost_scale * qp.gradient_m
         slack_scale = SLACK_VARIABLE_SCALE if allow_slack else 1.0
-        p_x = self._p_x
-        np.multiply(2.0 * self._cost_scale, qp.hessian_n.ravel()[self._p_take], out=p_x[:-1])
-        p_x[-1] = 2.0 * self._cost_scale * qp.slack_weight * slack_scale**2
-        a_x = qp.constraint_matrix.ravel()[self._a_take]
-        a_x[self._slack_entries] *= slack_scale
-        lower = np.maximum(qp.lower, -_OSQP_INFTY, out=self._l)
-        upper = np.minimum(qp.upper, _OSQP_INFTY, out=self._u)
-        if not allow_slack:
-            upper[self._slack_row] = 0.0
+        q, p_x, a_x, lower, upper = self._q, self._p_x, self._a_x, self._l, self._u
+        _osqp_data(
+            qp.hessian_n, qp.gradient_m, qp.constraint_matrix, qp.lower, qp.upper, self._p_rows, self._p_cols,
+            self._a_rows, self._a_cols, self._slack_entries_start, self._cost_scale, float(qp.slack_weight),
+            float(slack_scale), -1 if allow_slack else self._slack_row, _OSQP_INFTY,
+            q, p_x, a_x, lower, upper,
+        )
         if self._solver is None:
             cfg = self.config
             settings = dict(OSQP_FIXED_SETTINGS)
@@ -604,7 +769,8 @@ class OsqpCondensedSolver:
                 settings["time_limit"] = cfg.solver_time_limit_s
             self._solver = osqp.OSQP()
             self._solver.setup(
-                self._csc(self._p_mask, p_x.copy()), q, self._csc(self._a_mask, a_x), lower, upper, **settings
+                self._csc(self._p_mask, p_x.copy()), q, self._csc(self._a_mask, a_x.copy()), lower, upper,
+                **settings,
             )
         else:
             # osqp's public wrapper, although calling its extension object directly is faster
