@@ -334,39 +334,6 @@ def _set_output_rows(
 
 
 @njit(cache=True)
-def _weighted_hessian(
-    response: np.ndarray,
-    free: np.ndarray,
-    reference: np.ndarray,
-    weighted: np.ndarray,
-    q_diag: np.ndarray,
-    input_hessian: np.ndarray,
-    qs: np.ndarray,
-    hessian: np.ndarray,
-    error: np.ndarray,
-) -> None:
-    """Condensing (section 4.2) in one call: with S_w the weighted outputs' rows of S stacked
-    step by step (row ``i n_w + w``), ``qs = Q S_w``, ``hessian = S_w^T Q S_w + R`` (the product
-    in :func:`blas_order_matmul`'s order) and ``error = R - free`` of the weighted outputs."""
-    n_p = response.shape[0]
-    n_w = weighted.size
-    moves = response.shape[2]
-    s_w = np.empty((n_p * n_w, moves))
-    for i in range(n_p):
-        for w in range(n_w):
-            row = i * n_w + w
-            output = weighted[w]
-            error[row] = reference[i, w] - free[i, output]
-            for j in range(moves):
-                s_w[row, j] = response[i, output, j]
-                qs[row, j] = q_diag[row] * s_w[row, j]
-    blas_order_transposed_matmul(s_w, qs, hessian)
-    for a in range(moves):
-        for b in range(moves):
-            hessian[a, b] = hessian[a, b] + input_hessian[a, b]
-
-
-@njit(cache=True)
 def _condense(
     response: np.ndarray,
     free: np.ndarray,
@@ -390,11 +357,30 @@ def _condense(
     lower: np.ndarray,
     upper: np.ndarray,
 ) -> None:
-    """One tick's condensing and constraints in one call: :func:`_weighted_hessian`, then the
-    constraint matrix and bounds from their templates with the wheel-angle rows of each axle
-    (``|u(k+j)| <= bound``, after a reset outside the bound the fastest return:
-    ``max(bound, |u(k-1)| - cumulative rate bound)``, minus u(k-1)) and :func:`_set_output_rows`."""
-    _weighted_hessian(response, free, reference, weighted, q_diag, input_hessian, qs, hessian, error)
+    """One tick's condensing (section 4.2) and constraints in one call.
+
+    With S_w the weighted outputs' rows of S stacked step by step (row ``i n_w + w``): ``qs = Q
+    S_w``, ``hessian = S_w^T Q S_w + R`` (the product in :func:`blas_order_matmul`'s order) and
+    ``error = R - free`` of the weighted outputs. Then the constraint matrix and bounds from
+    their templates with the wheel-angle rows of each axle (``|u(k+j)| <= bound``, after a reset
+    outside the bound the fastest return: ``max(bound, |u(k-1)| - cumulative rate bound)``,
+    minus u(k-1)) and :func:`_set_output_rows`."""
+    n_p = response.shape[0]
+    n_w = weighted.size
+    moves = response.shape[2]
+    s_w = np.empty((n_p * n_w, moves))
+    for i in range(n_p):
+        for w in range(n_w):
+            row = i * n_w + w
+            output = weighted[w]
+            error[row] = reference[i, w] - free[i, output]
+            for j in range(moves):
+                s_w[row, j] = response[i, output, j]
+                qs[row, j] = q_diag[row] * s_w[row, j]
+    blas_order_transposed_matmul(s_w, qs, hessian)
+    for move in range(moves):
+        for other in range(moves):
+            hessian[move, other] = hessian[move, other] + input_hessian[move, other]
     a[:] = template
     lower[:] = lower_template
     upper[:] = upper_template
