@@ -450,6 +450,25 @@ def blas_order_transposed_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) 
 
 
 @njit(cache=True)
+def _fill_power_columns(ad: np.ndarray, columns: np.ndarray, powers: np.ndarray) -> None:
+    """:func:`power_columns` into ``powers`` (count + 1, *columns.shape), by the same doubling,
+    the products through :func:`blas_order_matmul`."""
+    count = powers.shape[0] - 1
+    powers[0] = columns
+    ad_h = ad.copy()
+    squared = np.empty_like(ad_h)
+    have = 1
+    while have <= count:
+        take = min(have, count + 1 - have)
+        for n in range(take):
+            blas_order_matmul(ad_h, powers[n], powers[have + n])
+        have += take
+        if have <= count:
+            blas_order_matmul(ad_h, ad_h, squared)
+            ad_h[:] = squared
+
+
+@njit(cache=True)
 def _predict_outputs(
     ad: np.ndarray,
     columns: np.ndarray,
@@ -477,18 +496,7 @@ def _predict_outputs(
     n_p, n_out = free.shape
     n_state, width = columns.shape
     powers = np.empty((n_p + 1, n_state, width))
-    powers[0] = columns
-    ad_h = ad.copy()
-    squared = np.empty_like(ad)
-    have = 1
-    while have <= n_p:
-        take = min(have, n_p + 1 - have)
-        for n in range(take):
-            blas_order_matmul(ad_h, powers[n], powers[have + n])
-        have += take
-        if have <= n_p:
-            blas_order_matmul(ad_h, ad_h, squared)
-            ad_h[:] = squared
+    _fill_power_columns(ad, columns, powers)
     outputs = np.empty((n_p + 1, n_out, width))
     for n in range(n_p + 1):
         blas_order_matmul(c, powers[n], outputs[n])
@@ -688,27 +696,68 @@ def predict_state_over_delay(
     substep = duration_s / steps
     if rear_angles_rad is None:
         a, b = bicycle.error_dynamics(vx, rear_ratio)
+        rear = np.empty(0)
     else:
         a, b = bicycle.error_dynamics_both_axles(vx)
-    ad, bd = discretise_zoh(a, b, substep)
-    mid_times = (np.arange(steps) + 0.5) * substep
-    index = np.searchsorted(steer_change_times_s, mid_times, side="right") - 1
-    steer = np.asarray(steer_angles_rad, dtype=float)[np.maximum(index, 0)]
-    speed = max(vx_mps, 0.0)
-    arc = arc_length_m + speed * mid_times
-    curvature = np.interp(arc, path.s, path.curvature)
-    curvature[arc > path.length_m] = 0.0
+        rear = np.asarray(rear_angles_rad, dtype=float)
     # x(N) = Ad^N x(0) + sum_n Ad^n Bd u_(N-1-n): the powers applied to [Bd, x(0)], then one
-    # contraction with the inputs in reverse order.
-    width = bd.shape[1]
-    columns = np.empty((4, width + 1))
-    columns[:, :width] = bd
-    columns[:, width] = state
-    powers = power_columns(ad, columns, steps)
+    # contraction with the inputs in reverse order (numpy's, as before: its summation order).
+    width = b.shape[1]
+    powers = np.empty((steps + 1, 4, width + 1))
     inputs = np.empty((steps, width))
-    inputs[:, 0] = steer[::-1]
-    if rear_angles_rad is not None:
-        inputs[:, 1] = np.asarray(rear_angles_rad, dtype=float)[np.maximum(index, 0)][::-1]
-    inputs[:, width - 1] = (curvature * speed)[::-1]
+    _delay_powers_and_inputs(
+        a, b, substep, np.asarray(state, dtype=float), np.asarray(steer_change_times_s, dtype=float),
+        np.asarray(steer_angles_rad, dtype=float), rear, path.s, path.curvature, float(arc_length_m),
+        max(float(vx_mps), 0.0), powers, inputs,
+    )
     x = powers[steps, :, width] + np.einsum("nij,nj->i", powers[:steps, :, :width], inputs)
-    return x, float(arc_length_m + speed * duration_s)
+    return x, float(arc_length_m + max(vx_mps, 0.0) * duration_s)
+
+
+@njit(cache=True)
+def _delay_powers_and_inputs(
+    a: np.ndarray,
+    b: np.ndarray,
+    substep_s: float,
+    state: np.ndarray,
+    change_times_s: np.ndarray,
+    steer_angles_rad: np.ndarray,
+    rear_angles_rad: np.ndarray,
+    path_s: np.ndarray,
+    path_curvature: np.ndarray,
+    arc_length_m: float,
+    speed_mps: float,
+    powers: np.ndarray,
+    inputs: np.ndarray,
+) -> None:
+    """:func:`predict_state_over_delay` up to the contraction, into ``powers`` (Ad^n [Bd, x(0)],
+    n = 0..steps) and ``inputs`` (the substeps' inputs, last first): ZOH at the substep, the
+    angle acting at each substep's midpoint (the last change at or before it; the first angle
+    before the first change), the yaw-rate demand kappa(s) V_x at the midpoint's arc length
+    (numpy's interpolation, numba's copy of it; straight beyond the path's end)."""
+    n = a.shape[0]
+    steps, width = inputs.shape
+    phi = _zoh_exponential(a, b, substep_s)
+    columns = np.empty((n, width + 1))
+    for i in range(n):
+        for j in range(width):
+            columns[i, j] = phi[i, n + j]
+        columns[i, width] = state[i]
+    _fill_power_columns(phi[:n, :n].copy(), columns, powers)
+    arc = np.empty(steps)
+    for m in range(steps):
+        arc[m] = arc_length_m + speed_mps * ((m + 0.5) * substep_s)
+    curvature = np.interp(arc, path_s, path_curvature)
+    length_m = path_s[-1]
+    for m in range(steps):
+        mid_time = (m + 0.5) * substep_s
+        acting = 0
+        while acting + 1 < change_times_s.size and change_times_s[acting + 1] <= mid_time:
+            acting += 1
+        if arc[m] > length_m:
+            curvature[m] = 0.0
+        row = steps - 1 - m
+        inputs[row, 0] = steer_angles_rad[acting]
+        if rear_angles_rad.size:
+            inputs[row, 1] = rear_angles_rad[acting]
+        inputs[row, width - 1] = curvature[m] * speed_mps
