@@ -28,6 +28,12 @@ the figures this bench printed for it (``--record-figures``), measured on the de
 machine in the same session just before the change, with the load average then. Target: tick
 p50 <= 0.12 ms and p99 <= 0.5 ms, commands identical to the code before within 1e-12 rad
 (``tests/test_mpc_tick_commands_match_reference.py``).
+
+Same run, same machine (``--baseline-src DIR``, e.g. the ``src`` of a git worktree at an older
+commit): the recorded inputs are replayed through this checkout's tracker and through the one
+importable from DIR, each replay a fresh process, the two alternating ``--repeats`` times
+(:func:`compare_with_baseline`): both ticks' p50/p99 (median and range over the repeats), their
+ratio, and the largest difference between the two checkouts' commands.
 """
 
 from __future__ import annotations
@@ -36,8 +42,11 @@ import argparse
 import json
 import math
 import os
+import pickle
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,7 +144,8 @@ def spread(rows: list[np.ndarray]) -> str:
 
 
 def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
-                   actuator_delay_s: float = 0.0) -> dict[str, float]:
+                   actuator_delay_s: float = 0.0, baseline_src: Path | None = None,
+                   tick_only: bool = False) -> dict[str, float]:
     from fdwev_common.vehicle_params import load_vehicle_params
     from fdwev_control.linear_closed_loop import simulate
     from fdwev_control.mpc_controller import MpcConfig, MpcTracker
@@ -169,6 +179,8 @@ def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
         osqp_rows.append(percentiles_ms(times))
         identical = all(a.front_wheel_angle_rad == b.front_wheel_angle_rad
                         for a, b in zip(outputs, recorder.outputs, strict=True))
+        if tick_only:
+            continue
 
         # cvxpy and closed form: the same model update + condensing, then their own solve.
         builder = CondensedQpBuilder(tracker.bicycle, config)
@@ -223,16 +235,20 @@ def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
     print(f"OSQP iterations per tick: p50 {np.median(iterations):.0f}, "
           f"p99 {np.percentile(iterations, 99):.0f}, max {iterations.max()}")
     print(f"  OSQP tick (model update + QP):   {spread(osqp_rows)}")
-    print(f"  cvxpy/Clarabel (rebuilt):        {spread(cvx_rows)}")
-    print(f"  closed form 1/2 N^-1 M:          {spread(closed_rows)}")
     p50 = statistics.median(r[0] for r in osqp_rows)
     p99 = statistics.median(r[2] for r in osqp_rows)
-    print(f"  ratio p50 cvxpy/OSQP {statistics.median(r[0] for r in cvx_rows) / p50:.1f}x, "
-          f"closed form/OSQP {statistics.median(r[0] for r in closed_rows) / p50:.2f}x")
-    print(f"  largest |dU_OSQP - dU_cvxpy|: {diff_cvx:.2e} rad (first move {diff_cvx_first:.2e} rad)"
-          f"{f'; cvxpy failed on {cvx_fail} ticks' if cvx_fail else ''}")
-    print(f"  largest |dU_OSQP - dU_closed form|: {diff_closed_free:.2e} rad on ticks with no active "
-          f"constraint, {diff_closed_all:.2e} rad over all ticks (the constraints at work)")
+    if not tick_only:
+        print(f"  cvxpy/Clarabel (rebuilt):        {spread(cvx_rows)}")
+        print(f"  closed form 1/2 N^-1 M:          {spread(closed_rows)}")
+        print(f"  ratio p50 cvxpy/OSQP {statistics.median(r[0] for r in cvx_rows) / p50:.1f}x, "
+              f"closed form/OSQP {statistics.median(r[0] for r in closed_rows) / p50:.2f}x")
+        print(f"  largest |dU_OSQP - dU_cvxpy|: {diff_cvx:.2e} rad (first move {diff_cvx_first:.2e} rad)"
+              f"{f'; cvxpy failed on {cvx_fail} ticks' if cvx_fail else ''}")
+        print(f"  largest |dU_OSQP - dU_closed form|: {diff_closed_free:.2e} rad on ticks with no active "
+              f"constraint, {diff_closed_all:.2e} rad over all ticks (the constraints at work)")
+    if baseline_src is not None:
+        delays = {"sensing_delay_s": sensing_delay_s, "actuator_delay_s": actuator_delay_s}
+        compare_with_baseline(inputs, baseline_src, repeats, delays)
     return {"p50": p50, "p99": p99}
 
 
@@ -250,6 +266,65 @@ def print_against_before(key: str, now: dict[str, float]) -> None:
     print(f"  target tick p50 <= {TARGET_P50_MS} ms, p99 <= {TARGET_P99_MS} ms: {verdict}")
 
 
+#: One replay in a fresh process (argv: the pickled inputs, the config's delays as JSON): the
+#: tracker of whatever checkout ``PYTHONPATH`` leads to; prints the tick times [s] and commands.
+REPLAY_SCRIPT = """
+import json, pickle, sys, time
+from fdwev_common.vehicle_params import load_vehicle_params
+from fdwev_control.mpc_controller import MpcConfig, MpcTracker
+with open(sys.argv[1], "rb") as f:
+    inputs = pickle.load(f)
+tracker = MpcTracker(load_vehicle_params(), MpcConfig(**json.loads(sys.argv[2])))
+tracker.reset(0.0)
+times, commands = [], []
+for inp in inputs:
+    start = time.perf_counter()
+    out = tracker.step(inp)
+    times.append(time.perf_counter() - start)
+    commands.append(out.front_wheel_angle_rad)
+print(json.dumps({"times": times, "commands": commands}))
+"""
+
+
+def replay_in_process(src: Path, inputs_file: Path, delays: dict[str, float]) -> dict[str, list[float]]:
+    """:data:`REPLAY_SCRIPT` with ``src`` first on the import path."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run(
+        [sys.executable, "-c", REPLAY_SCRIPT, str(inputs_file), json.dumps(delays)],
+        env=env, capture_output=True, text=True, check=False,
+    )
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        sys.exit(f"bench_mpc: the replay with {src} failed: {last}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def compare_with_baseline(inputs: list, baseline_src: Path, repeats: int, delays: dict[str, float]) -> None:
+    """This checkout's tick beside ``baseline_src``'s on the same inputs, alternating processes."""
+    own_src = Path(__file__).resolve().parents[2]
+    rows: dict[str, list[np.ndarray]] = {"this": [], "baseline": []}
+    largest_difference = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        inputs_file = Path(tmp) / "inputs.pkl"
+        inputs_file.write_bytes(pickle.dumps(inputs))
+        for _ in range(repeats):
+            this = replay_in_process(own_src, inputs_file, delays)
+            baseline = replay_in_process(baseline_src, inputs_file, delays)
+            rows["this"].append(percentiles_ms(this["times"]))
+            rows["baseline"].append(percentiles_ms(baseline["times"]))
+            difference = np.abs(np.subtract(this["commands"], baseline["commands"]))
+            largest_difference = max(largest_difference, float(np.max(difference)))
+    print(f"  same run, alternating processes ({repeats} each):")
+    print(f"    this checkout:         {spread(rows['this'])}")
+    print(f"    baseline {baseline_src}: {spread(rows['baseline'])}")
+    medians = {name: [statistics.median(r[j] for r in table) for j in (0, 2)] for name, table in rows.items()}
+    (p50, p99), (base_p50, base_p99) = medians["this"], medians["baseline"]
+    print(f"    ratio baseline/this: p50 {base_p50 / p50:.2f}x, p99 {base_p99 / p99:.2f}x; "
+          f"largest |command difference| {largest_difference:.1e} rad")
+    verdict = "met" if p50 <= TARGET_P50_MS and p99 <= TARGET_P99_MS else "NOT met"
+    print(f"    target tick p50 <= {TARGET_P50_MS} ms, p99 <= {TARGET_P99_MS} ms: {verdict}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="repetitions of every measurement")
@@ -259,9 +334,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="MpcConfig.actuator_delay_s of the timed tracker (the graph: 0.05)")
     parser.add_argument("--record-figures", type=Path, default=None,
                         help="write each scenario's OSQP tick p50/p99 (and the load) to this JSON file")
+    parser.add_argument("--baseline-src", type=Path, default=None,
+                        help="also replay each scenario's inputs through the tracker of this source tree "
+                             "(a checkout's src), alternating processes with this checkout")
+    parser.add_argument("--tick-only", action="store_true",
+                        help="time the OSQP tick only (no cvxpy, no closed form)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
+    baseline = args.baseline_src
+    if baseline is not None and not (baseline / "fdwev_control" / "mpc_controller.py").is_file():
+        parser.error(f"--baseline-src: {args.baseline_src} has no fdwev_control/mpc_controller.py")
     import cvxpy
     import osqp
 
@@ -270,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     figures = {}
     for index, sc in enumerate(scenarios()):
         figures[SCENARIO_KEYS[index]] = bench_scenario(
-            sc, args.repeats, args.sensing_delay_s, args.actuator_delay_s
+            sc, args.repeats, args.sensing_delay_s, args.actuator_delay_s, args.baseline_src, args.tick_only
         )
         if args.record_figures is None and not (args.sensing_delay_s or args.actuator_delay_s):
             print_against_before(SCENARIO_KEYS[index], figures[SCENARIO_KEYS[index]])
