@@ -137,6 +137,8 @@ class CondensedQp:
     free_rear: bool = False
     #: The moves' rate bounds in dU order (the rate rows' upper bounds; None: read from them).
     move_rate_bounds: np.ndarray | None = None
+    #: The first row of each group, in ``groups`` order (None: read from ``groups``).
+    group_starts: np.ndarray | None = None
 
     @property
     def num_moves(self) -> int:
@@ -174,11 +176,8 @@ class CondensedQp:
 
     def steering_plan(self, input_changes: np.ndarray) -> np.ndarray:
         """u(k-1), then :meth:`steering_sequence` (the plan's knots)."""
-        n_c = self.control_horizon
-        plan = np.empty(n_c + 1)
-        plan[0] = self.previous_steer_rad
-        np.cumsum(input_changes[:n_c], out=plan[1:])
-        plan[1:] += self.previous_steer_rad
+        plan = np.empty(self.control_horizon + 1)
+        _fill_plan_knots(self.previous_steer_rad, input_changes, plan)
         return plan
 
     def rear_sequence(self, input_changes: np.ndarray) -> np.ndarray:
@@ -196,7 +195,9 @@ class CondensedQp:
         z = np.empty(self.constraint_matrix.shape[1])
         z[:-1] = input_changes
         z[-1] = slack
-        starts = np.array([rows.start for rows in self.groups.values()], dtype=np.int64)
+        starts = self.group_starts
+        if starts is None:
+            starts = np.array([rows.start for rows in self.groups.values()], dtype=np.int64)
         group_at_bound = np.empty(starts.size, dtype=np.bool_)
         _groups_at_bound(
             self.constraint_matrix, z, self.lower, self.upper, self.bound_scale, ACTIVE_RELATIVE_TOLERANCE,
@@ -211,6 +212,18 @@ class CondensedQp:
         if slack > ACTIVE_RELATIVE_TOLERANCE * self.bound_scale[self.groups["lateral_deviation_slack"].start]:
             names.append("lateral_deviation_slack")
         return tuple(names)
+
+
+@njit(cache=True)
+def _fill_plan_knots(previous_rad: float, input_changes: np.ndarray, plan: np.ndarray) -> None:
+    """``plan = [u(k-1), u(k-1) + cumsum(dU)]`` over the plan's length (the running sum in
+    numpy's order)."""
+    plan[0] = previous_rad
+    total = input_changes[0]
+    plan[1] = previous_rad + total
+    for j in range(1, plan.size - 1):
+        total = total + input_changes[j]
+        plan[j + 1] = previous_rad + total
 
 
 @njit(cache=True)
@@ -473,6 +486,7 @@ class CondensedQpBuilder:
         }
         self._output_bounds = np.array([output_bounds[name] for name in output_groups])
         self._yaw_rate_bound = list(output_groups).index("yaw_rate")
+        self._group_starts = np.array([rows.start for rows in g.values()], dtype=np.int64)
         # The wheel-angle groups per axle: first row, angle bound, cumulative rate bound.
         axles = [(g["front_wheel_angle"].start, config.max_front_wheel_angle_rad, self._rate_cumsum)]
         if self.free_rear:
@@ -587,7 +601,7 @@ class CondensedQpBuilder:
         return CondensedQp(
             hessian, gradient, constant, cfg.slack_weight, a, lower, upper, g, scale,
             float(previous_steer_rad), free, response, reference, float(previous_rear_rad),
-            self.free_rear, self._move_rates,
+            self.free_rear, self._move_rates, self._group_starts,
         )
 
 
