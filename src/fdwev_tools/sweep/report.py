@@ -22,9 +22,9 @@ from fdwev_tools.sweep.runner import GOAL, figure_path, max_deviation, worst_row
 from fdwev_tools.sweep.spec import SweepSpec
 
 HEATMAP_FILE = "heatmaps.png"
-#: The issue's targets (issue 15): the road and the speed of the reference cases, the park.
+#: The issue's targets (issue 15): the road of the reference cases (their speed: the scenario's own,
+#: 30 km/h unless the scenario defines another), the park.
 TARGET_MU = 0.85
-TARGET_SPEED_KMH = 30.0
 TARGET_MPC_BOUND_M = 0.3
 MISMATCH_SCENARIO = "park"
 #: Worst cases listed in the report.
@@ -45,12 +45,21 @@ def passes(row: dict[str, Any]) -> bool:
             and (bound is None or max_deviation(row) <= bound))
 
 
-def _mu(row: dict[str, Any]) -> float:
-    """The case's road adhesion: its override or its scenario's own."""
+def _scenario(row: dict[str, Any]) -> Any:
     from fdwev_common.scenario import load_scenario
 
+    return load_scenario(row["parameters"]["scenario"])
+
+
+def _mu(row: dict[str, Any]) -> float:
+    """The case's road adhesion: its override or its scenario's own."""
     mu = row["parameters"]["mu"]
-    return load_scenario(row["parameters"]["scenario"]).road_adhesion_mu if mu is None else float(mu)
+    return _scenario(row).road_adhesion_mu if mu is None else float(mu)
+
+
+def _at_own_speed(row: dict[str, Any]) -> bool:
+    """The case runs at its scenario's set speed (the speed the scenario defines)."""
+    return math.isclose(float(row["parameters"]["speed_kmh"]), _scenario(row).set_speed_kmh)
 
 
 def target_lines(rows: list[dict[str, Any]]) -> list[str]:
@@ -60,20 +69,27 @@ def target_lines(rows: list[dict[str, Any]]) -> list[str]:
 
     p = lambda r: r["parameters"]  # noqa: E731
     reference = [r for r in rows if math.isclose(_mu(r), TARGET_MU) and p(r)["plant"] == "nominal"
-                 and float(p(r)["speed_kmh"]) == TARGET_SPEED_KMH and p(r)["controller"] in ("cc", "mpc")]
+                 and _at_own_speed(r) and p(r)["controller"] in ("cc", "mpc")]
     mismatch = [r for r in rows if Path(p(r)["scenario"]).stem == MISMATCH_SCENARIO
                 and p(r)["plant"] != "nominal" and math.isclose(_mu(r), TARGET_MU)
                 and p(r)["controller"] in ("cc", "mpc") and paper_bound_m(r) is not None]
-    targets = [
-        (f"every scenario at mu {TARGET_MU}, nominal plant, {TARGET_SPEED_KMH:g} km/h: both controllers "
-         "reach the goal without contact", reference, clean),
-        (f"the MPC within {TARGET_MPC_BOUND_M} m on every such case",
-         [r for r in reference if p(r)["controller"] == "mpc"],
-         lambda r: clean(r) and max_deviation(r) <= TARGET_MPC_BOUND_M),
+    modes = sorted({p(r)["steering_mode"] for r in reference}) or ["front"]
+    targets = []
+    for mode in modes:
+        group = [r for r in reference if p(r)["steering_mode"] == mode]
+        where = "" if modes == ["front"] else f", steering mode {mode}"
+        targets += [
+            (f"every scenario at mu {TARGET_MU}, nominal plant, at the scenario's speed (30 km/h unless it "
+             f"defines another){where}: both controllers reach the goal without contact", group, clean),
+            (f"the MPC within {TARGET_MPC_BOUND_M} m on every such case{where}",
+             [r for r in group if p(r)["controller"] == "mpc"],
+             lambda r: clean(r) and max_deviation(r) <= TARGET_MPC_BOUND_M),
+        ]
+    targets.append(
         (f"under plant mismatch on the {MISMATCH_SCENARIO} at mu {TARGET_MU}: both controllers within "
          "the paper's bounds",
          mismatch, passes),
-    ]
+    )
     lines = []
     for text, group, check in targets:
         misses = [r for r in group if not check(r)]
@@ -108,22 +124,58 @@ def controller_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def scenario_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Per scenario, controller and steering mode: how many cases reach the goal and pass."""
+    lines = [
+        "| scenario | controller | steering mode | cases | at goal | pass (paper's bound) | max dev [m] "
+        "| collisions |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    key = lambda r: (Path(r["parameters"]["scenario"]).stem, r["parameters"]["controller"],  # noqa: E731
+                     r["parameters"]["steering_mode"])
+    for scenario, controller, mode in sorted({key(r) for r in rows}):
+        group = [r for r in rows if key(r) == (scenario, controller, mode)]
+        deviations = [d for r in group if math.isfinite(d := max_deviation(r))]
+        at_goal = sum(r["status"] == GOAL for r in group)
+        worst = max(deviations) if deviations else None
+        collisions = sum((r.get("metrics") or {}).get("collisions", 0) for r in group)
+        lines.append(
+            f"| {scenario} | {controller.upper()} | {mode} | {len(group)} | {at_goal} "
+            f"| {sum(passes(r) for r in group)}/{len(group)} | {_fmt(worst)} | {collisions} |"
+        )
+    return lines
+
+
 def _grid(
     rows: list[dict], x: Callable[[dict], Any], y: Callable[[dict], Any],
-) -> tuple[list, list, np.ndarray]:
-    """Max over the other axes of the max deviation, on the grid of ``x`` by ``y`` values."""
+) -> tuple[list, list, np.ndarray, np.ndarray]:
+    """On the grid of ``x`` by ``y`` values: the largest max deviation of the cases in a cell that
+    reached the goal (over the other axes), and how many in it did not."""
     xs = sorted({x(r) for r in rows}, key=str)
     ys = sorted({y(r) for r in rows}, key=str)
     grid = np.full((len(ys), len(xs)), np.nan)
+    failed = np.zeros((len(ys), len(xs)), dtype=int)
     for r in rows:
         i, j = ys.index(y(r)), xs.index(x(r))
-        grid[i, j] = np.nanmax([grid[i, j], max_deviation(r)])
-    return xs, ys, grid
+        if r["status"] == GOAL:
+            grid[i, j] = np.nanmax([grid[i, j], max_deviation(r)])
+        else:
+            failed[i, j] += 1
+    return xs, ys, grid, failed
+
+
+def _compared_plants(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The cases of the scenarios the sweep runs on more than one plant (nominal beside mismatch)."""
+    plants: dict[str, set[str]] = {}
+    for r in rows:
+        plants.setdefault(Path(r["parameters"]["scenario"]).stem, set()).add(r["parameters"]["plant"])
+    return [r for r in rows if len(plants[Path(r["parameters"]["scenario"]).stem]) > 1]
 
 
 def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
-    """Per controller: max deviation over mu x speed and over plant x speed (a failed case: inf, shown
-    hatched as 'fail')."""
+    """Per controller: max deviation over mu x speed (every case) and over plant x speed (the
+    scenarios run on more than one plant); a cell's cases that did not reach the goal are counted
+    in it ('n not at goal'), not in its deviation."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,21 +183,27 @@ def plot_heatmaps(rows: list[dict[str, Any]], out_png: Path) -> Path:
 
     controllers = sorted({r["parameters"]["controller"] for r in rows})
     speed = lambda r: f"{r['parameters']['speed_kmh']:g} km/h"  # noqa: E731
-    views = [("mu", lambda r: "own" if r["parameters"]["mu"] is None else f"{r['parameters']['mu']:g}"),
-             ("plant", lambda r: r["parameters"]["plant"])]
+    views = [("mu (own: the scenario's)", lambda r: "own" if r["parameters"]["mu"] is None
+              else f"{r['parameters']['mu']:g}", lambda group: group),
+             ("plant (scenarios run on both)", lambda r: r["parameters"]["plant"], _compared_plants)]
     fig, axes = plt.subplots(len(controllers), len(views), figsize=(5.5 * len(views), 3.2 * len(controllers)),
                              squeeze=False)
     for row_axes, controller in zip(axes, controllers, strict=True):
         group = [r for r in rows if r["parameters"]["controller"] == controller]
-        for ax, (name, y) in zip(row_axes, views, strict=True):
-            xs, ys, grid = _grid(group, speed, y)
-            shown = np.where(np.isfinite(grid), grid, np.nan)
-            image = ax.imshow(shown, cmap="YlOrRd", aspect="auto", origin="lower")
+        for ax, (name, y, select) in zip(row_axes, views, strict=True):
+            cases = select(group)
+            if not cases:
+                ax.set_axis_off()
+                continue
+            xs, ys, grid, failed = _grid(cases, speed, y)
+            image = ax.imshow(grid, cmap="YlOrRd", aspect="auto", origin="lower")
             for i in range(len(ys)):
                 for j in range(len(xs)):
-                    value = grid[i, j]
-                    ax.text(j, i, "fail" if value == math.inf else _fmt(value, 2), ha="center", va="center",
-                            color="k" if value != math.inf else "b")
+                    text = _fmt(grid[i, j], 2) if np.isfinite(grid[i, j]) else ""
+                    if failed[i, j]:
+                        text += f"\n{failed[i, j]} not at goal"
+                    ax.text(j, i, text.strip() or "-", ha="center", va="center", fontsize=8,
+                            bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none"})
             ax.set_xticks(range(len(xs)), xs)
             ax.set_yticks(range(len(ys)), ys)
             ax.set_ylabel(name)
@@ -201,10 +259,15 @@ def report_markdown(
         "",
         *controller_table(rows),
         "",
+        "## Per scenario",
+        "",
+        *scenario_table(rows),
+        "",
         "## Max lateral deviation over road adhesion, plant mismatch and speed",
         "",
-        "Each cell: the largest max |lateral deviation| of the cases in it (over the other axes); "
-        "'fail': a case in it did not reach the goal.",
+        "Each cell: the largest max |lateral deviation| of the cases in it that reached the goal "
+        "(over the other axes), and how many of its cases did not; the plant view shows the "
+        "scenarios the sweep runs on both plants.",
         "",
         f"![heatmaps]({_relative(figures / HEATMAP_FILE, report.parent)})",
         "",
