@@ -33,7 +33,8 @@ Same run, same machine (``--baseline-src DIR``, e.g. the ``src`` of a git worktr
 commit): the recorded inputs are replayed through this checkout's tracker and through the one
 importable from DIR, each replay a fresh process, the two alternating ``--repeats`` times
 (:func:`compare_with_baseline`): both ticks' p50/p99 (median and range over the repeats), their
-ratio, and the largest difference between the two checkouts' commands.
+ratio, and the largest difference between the two checkouts' commands. ``--breakdown`` prints
+where a tick's time goes, stage by stage (:func:`print_tick_breakdown`).
 """
 
 from __future__ import annotations
@@ -145,7 +146,7 @@ def spread(rows: list[np.ndarray]) -> str:
 
 def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
                    actuator_delay_s: float = 0.0, baseline_src: Path | None = None,
-                   tick_only: bool = False) -> dict[str, float]:
+                   tick_only: bool = False, breakdown: bool = False) -> dict[str, float]:
     from fdwev_common.vehicle_params import load_vehicle_params
     from fdwev_control.linear_closed_loop import simulate
     from fdwev_control.mpc_controller import MpcConfig, MpcTracker
@@ -246,10 +247,77 @@ def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
               f"{f'; cvxpy failed on {cvx_fail} ticks' if cvx_fail else ''}")
         print(f"  largest |dU_OSQP - dU_closed form|: {diff_closed_free:.2e} rad on ticks with no active "
               f"constraint, {diff_closed_all:.2e} rad over all ticks (the constraints at work)")
+    if breakdown:
+        print_tick_breakdown(inputs, config, repeats)
     if baseline_src is not None:
         delays = {"sensing_delay_s": sensing_delay_s, "actuator_delay_s": actuator_delay_s}
         compare_with_baseline(inputs, baseline_src, repeats, delays)
     return {"p50": p50, "p99": p99}
+
+
+#: The stages of a tick that :func:`print_tick_breakdown` times, in tick order.
+BREAKDOWN_STAGES = (
+    "delay compensation", "yaw-rate preview", "QP build (model, prediction, condensing)",
+    "OSQP update (public API)", "OSQP warm start", "OSQP solve (public API)",
+    "solver glue (OSQP data, result, objective)", "active constraint groups",
+)
+
+
+def print_tick_breakdown(inputs: list, config, repeats: int) -> None:
+    """Where a tick's time goes: each stage's time per tick (summed when a tick solves twice),
+    median over the ticks of all repeats, and the rest of the tick (the tracker's own glue: input
+    check, state, plan, clipping, command). The timers add a little to each."""
+    from fdwev_common.vehicle_params import load_vehicle_params
+    from fdwev_control import mpc_controller
+    from fdwev_control.mpc_controller import MpcTracker
+    from fdwev_control.mpc_qp import CondensedQp
+
+    per_tick: dict[str, float] = {}
+
+    def timed(stage: str, function):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                per_tick[stage] = per_tick.get(stage, 0.0) + time.perf_counter() - start
+        return call
+
+    rows: dict[str, list[float]] = {stage: [] for stage in ("tick", *BREAKDOWN_STAGES, "rest")}
+    preview, active = mpc_controller.preview_yaw_rate_demand, CondensedQp.active_constraints
+    mpc_controller.preview_yaw_rate_demand = timed(BREAKDOWN_STAGES[1], preview)
+    CondensedQp.active_constraints = timed(BREAKDOWN_STAGES[7], active)
+    osqp_stages = BREAKDOWN_STAGES[3:6]
+    try:
+        for _ in range(repeats):
+            tracker = MpcTracker(load_vehicle_params(), config)
+            tracker.reset(0.0)
+            tracker.step(inputs[0])  # sets OSQP up (not timed)
+            tracker._compensate_delays = timed(BREAKDOWN_STAGES[0], tracker._compensate_delays)
+            tracker._builder.build = timed(BREAKDOWN_STAGES[2], tracker._builder.build)
+            tracker._solver.solve = timed("solver", tracker._solver.solve)
+            qp_solver = tracker._solver._solver
+            for method, stage in (("update", 3), ("warm_start", 4), ("solve", 5)):
+                setattr(qp_solver, method, timed(BREAKDOWN_STAGES[stage], getattr(qp_solver, method)))
+            for inp in inputs[1:]:
+                per_tick.clear()
+                start = time.perf_counter()
+                tracker.step(inp)
+                tick = time.perf_counter() - start
+                rows["tick"].append(tick)
+                osqp_time = sum(per_tick.get(stage, 0.0) for stage in osqp_stages)
+                per_tick[BREAKDOWN_STAGES[6]] = per_tick.pop("solver", 0.0) - osqp_time
+                for stage in BREAKDOWN_STAGES:
+                    rows[stage].append(per_tick.get(stage, 0.0))
+                rows["rest"].append(tick - sum(per_tick.values()))
+    finally:
+        mpc_controller.preview_yaw_rate_demand = preview
+        CondensedQp.active_constraints = active
+    tick_median = statistics.median(rows["tick"])
+    print(f"  tick breakdown (median per tick over {len(rows['tick'])} ticks, timers included):")
+    for stage, samples in rows.items():
+        median = statistics.median(samples)
+        print(f"    {stage:42s} {median * 1e3:6.3f} ms  {100.0 * median / tick_median:5.1f} %")
 
 
 def print_against_before(key: str, now: dict[str, float]) -> None:
@@ -339,6 +407,8 @@ def main(argv: list[str] | None = None) -> int:
                              "(a checkout's src), alternating processes with this checkout")
     parser.add_argument("--tick-only", action="store_true",
                         help="time the OSQP tick only (no cvxpy, no closed form)")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="also print where the OSQP tick's time goes, stage by stage")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
@@ -353,7 +423,8 @@ def main(argv: list[str] | None = None) -> int:
     figures = {}
     for index, sc in enumerate(scenarios()):
         figures[SCENARIO_KEYS[index]] = bench_scenario(
-            sc, args.repeats, args.sensing_delay_s, args.actuator_delay_s, args.baseline_src, args.tick_only
+            sc, args.repeats, args.sensing_delay_s, args.actuator_delay_s, args.baseline_src, args.tick_only,
+            args.breakdown,
         )
         if args.record_figures is None and not (args.sensing_delay_s or args.actuator_delay_s):
             print_against_before(SCENARIO_KEYS[index], figures[SCENARIO_KEYS[index]])
