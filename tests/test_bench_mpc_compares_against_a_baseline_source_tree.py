@@ -1,5 +1,6 @@
 """``scripts/bench_mpc --baseline-src DIR`` replays the same inputs through another checkout's
-tracker in alternating processes; a tree without the tracker is refused before any work."""
+tracker in alternating processes; a tree without the tracker is refused before any work.
+``--breakdown`` accounts for the tick stage by stage."""
 
 from __future__ import annotations
 
@@ -31,3 +32,17 @@ def test_the_same_tree_as_baseline_gives_identical_commands_side_by_side(capsys)
     printed = capsys.readouterr().out
     assert "this checkout:" in printed and f"baseline {own_src}:" in printed
     assert "largest |command difference| 0.0e+00 rad" in printed
+
+
+def test_the_tick_breakdown_names_every_stage_and_a_non_negative_rest(capsys) -> None:
+    vehicle = load_vehicle_params()
+    path, _ = bench.s_curve_path(50.0 / 3.6, periods=1)
+    config = MpcConfig(sensing_delay_s=0.065, actuator_delay_s=0.05)
+    recorder = bench.Recorder(MpcTracker(vehicle, config))
+    simulate(recorder, path, vehicle, 50.0 / 3.6, duration_s=1.0, initial_offset_m=0.3)
+    bench.print_tick_breakdown(recorder.inputs, config, 1)
+    lines = capsys.readouterr().out.splitlines()
+    shares = {line[:46].strip(): float(line.split()[-2]) for line in lines[1:]}
+    assert set(shares) == {"tick", *bench.BREAKDOWN_STAGES, "rest"}
+    assert shares["tick"] == 100.0
+    assert shares["rest"] >= 0.0 and shares["QP build (model, prediction, condensing)"] > 0.0
