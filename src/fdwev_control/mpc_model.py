@@ -14,8 +14,10 @@ under load, scipy's call, which goes through scipy's own multi-threaded OpenBLAS
 stalled for several control ticks' worth of budget, and even unloaded it is slower than the
 compiled loops (which spawn no threads).
 Roll-outs use repeated doubling of products instead of loops over steps (:func:`power_columns`).
-The whole prediction is one compiled call per tick (:func:`_predict_outputs`): many small numpy
-calls each cost more in overhead than in arithmetic. Its matrix products
+The whole prediction is one compiled call per tick (:meth:`Predictor.predict_front_model`: ZOH,
+outputs, roll-out and references from the continuous model; :func:`_predict_outputs` for a given
+discrete model), and so are the yaw-rate preview and the delay prediction up to its final
+contraction: many small numpy calls each cost more in overhead than in arithmetic. Its matrix products
 (:func:`blas_order_matmul`) compute every element as the fused multiply-add chain over k that
 OpenBLAS's dgemm kernels with FMA compute (what numpy's ``@`` calls for these matrices), and the
 element-wise steps follow the numpy expressions' order, so where numpy's BLAS computes that way
