@@ -192,16 +192,13 @@ class CondensedQp:
         """Groups with a row at its bound (within :data:`ACTIVE_RELATIVE_TOLERANCE` of the
         bound's size); the two lateral-deviation sides report as ``lateral_deviation``, and
         ``lateral_deviation_slack`` means eps > 0."""
-        z = np.empty(self.constraint_matrix.shape[1])
-        z[:-1] = input_changes
-        z[-1] = slack
         starts = self.group_starts
         if starts is None:
             starts = np.array([rows.start for rows in self.groups.values()], dtype=np.int64)
         group_at_bound = np.empty(starts.size, dtype=np.bool_)
         _groups_at_bound(
-            self.constraint_matrix, z, self.lower, self.upper, self.bound_scale, ACTIVE_RELATIVE_TOLERANCE,
-            starts, group_at_bound,
+            self.constraint_matrix, np.asarray(input_changes, dtype=float), float(slack), self.lower,
+            self.upper, self.bound_scale, ACTIVE_RELATIVE_TOLERANCE, starts, group_at_bound,
         )
         names: list[str] = []
         for name, hit in zip(self.groups, group_at_bound.tolist(), strict=True):
@@ -247,7 +244,8 @@ def _bound_unreachable(
 @njit(cache=True)
 def _groups_at_bound(
     constraint_matrix: np.ndarray,
-    z: np.ndarray,
+    input_changes: np.ndarray,
+    slack: float,
     lower: np.ndarray,
     upper: np.ndarray,
     bound_scale: np.ndarray,
@@ -256,15 +254,16 @@ def _groups_at_bound(
     hit: np.ndarray,
 ) -> None:
     """Per constraint group (rows from ``starts[g]`` to the next start), whether a row of
-    ``A z`` lies within ``relative_tolerance * bound_scale`` of its lower or upper bound."""
+    ``A [dU; eps]`` lies within ``relative_tolerance * bound_scale`` of its lower or upper bound."""
     rows = constraint_matrix.shape[0]
     for group in range(starts.size):
         stop = starts[group + 1] if group + 1 < starts.size else rows
         hit[group] = False
         for row in range(starts[group], stop):
             value = 0.0
-            for j in range(z.size):
-                value += constraint_matrix[row, j] * z[j]
+            for j in range(input_changes.size):
+                value += constraint_matrix[row, j] * input_changes[j]
+            value += constraint_matrix[row, input_changes.size] * slack
             tolerance = relative_tolerance * bound_scale[row]
             if value - lower[row] <= tolerance or upper[row] - value <= tolerance:
                 hit[group] = True
@@ -786,7 +785,8 @@ class OsqpCondensedSolver:
         status = str(info.status)
         primal = np.array(result.x, dtype=float)
         dual = np.array(result.y, dtype=float)
-        accepted = status in ACCEPTED_STATUSES and bool(np.all(np.isfinite(primal)))
+        # (On the few values a Python loop costs less than numpy's calls.)
+        accepted = status in ACCEPTED_STATUSES and all(map(math.isfinite, primal.tolist()))
         if accepted:
             primal[n_c] *= slack_scale
             self._warm = (primal, dual)
