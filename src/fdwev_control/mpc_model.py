@@ -14,8 +14,10 @@ under load, scipy's call, which goes through scipy's own multi-threaded OpenBLAS
 stalled for several control ticks' worth of budget, and even unloaded it is slower than the
 compiled loops (which spawn no threads).
 Roll-outs use repeated doubling of products instead of loops over steps (:func:`power_columns`).
-The whole prediction is one compiled call per tick (:func:`_predict_outputs`): many small numpy
-calls each cost more in overhead than in arithmetic. Its matrix products
+The whole prediction is one compiled call per tick (:meth:`Predictor.predict_front_model`: ZOH,
+outputs, roll-out and references from the continuous model; :func:`_predict_outputs` for a given
+discrete model), and so are the yaw-rate preview and the delay prediction up to its final
+contraction: many small numpy calls each cost more in overhead than in arithmetic. Its matrix products
 (:func:`blas_order_matmul`) compute every element as the fused multiply-add chain over k that
 OpenBLAS's dgemm kernels with FMA compute (what numpy's ``@`` calls for these matrices), and the
 element-wise steps follow the numpy expressions' order, so where numpy's BLAS computes that way
@@ -213,6 +215,22 @@ def power_columns(ad: np.ndarray, columns: np.ndarray, count: int) -> np.ndarray
     return out
 
 
+@njit(cache=True)
+def _front_model_outputs(
+    c4: np.ndarray, d4: np.ndarray, lf_m: float, vx: float, c: np.ndarray, d: np.ndarray
+) -> None:
+    """C (5x4) and D (5x2) of :func:`build_error_model`, in place: the four outputs of
+    ``LinearBicycle.error_outputs`` (``c4``, ``d4``), then the front tyre slip angle
+    alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x (linear tyre region)."""
+    c[:] = 0.0
+    d[:] = 0.0
+    c[:4] = c4
+    d[:4] = d4
+    c[FRONT_SLIP_ANGLE, 1] = -1.0 / vx
+    c[FRONT_SLIP_ANGLE, 3] = -lf_m / vx
+    d[FRONT_SLIP_ANGLE, 0] = 1.0
+
+
 def build_error_model(
     bicycle: LinearBicycle,
     vx_mps: float,
@@ -226,14 +244,9 @@ def build_error_model(
     a, b = bicycle.error_dynamics(vx, rear_ratio)
     ad, bd = discretise_zoh(a, b, sample_time_s)
     c4, d4 = bicycle.error_outputs(vx, preview_distance_m, rear_ratio)
-    c = np.zeros((5, 4))
-    d = np.zeros((5, 2))
-    c[:4] = c4
-    d[:4] = d4
-    # Front tyre slip angle alpha_f = delta_f - (y_dot + l_f phi_dot) / V_x (linear tyre region).
-    c[FRONT_SLIP_ANGLE, 1] = -1.0 / vx
-    c[FRONT_SLIP_ANGLE, 3] = -bicycle.lf_m / vx
-    d[FRONT_SLIP_ANGLE, 0] = 1.0
+    c = np.empty((5, 4))
+    d = np.empty((5, 2))
+    _front_model_outputs(c4, d4, bicycle.lf_m, vx, c, d)
     return DiscreteErrorModel(
         vx, preview_distance_m, sample_time_s, ad, bd[:, 0].copy(), bd[:, 1].copy(),
         c, d[:, 0].copy(), d[:, 1].copy(),
@@ -322,6 +335,76 @@ class Predictor:
         )
         return free, response
 
+    def predict_front_model(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        c4: np.ndarray,
+        d4: np.ndarray,
+        lf_m: float,
+        vx_model_mps: float,
+        sample_time_s: float,
+        state: np.ndarray,
+        previous_steer_rad: float,
+        demand_radps: np.ndarray,
+        preview_distance_m: float,
+        side_slip_per_yaw_rate_s: float,
+        free: np.ndarray,
+        response: np.ndarray,
+        reference: np.ndarray,
+    ) -> None:
+        """:func:`build_error_model` from its continuous A, B (``LinearBicycle.error_dynamics``)
+        and C, D (``LinearBicycle.error_outputs``) at ``vx_model_mps`` (:func:`model_speed_mps`),
+        then :meth:`predict` and :func:`reference_outputs`, in one compiled call into ``free``
+        (Np, 5), ``response`` (Np, 5, Nc) and ``reference`` (Np, 4): the same arithmetic as
+        those functions, without the per-tick Python objects in between."""
+        _predict_front_model(
+            a, b, c4, d4, lf_m, vx_model_mps, sample_time_s, state, float(previous_steer_rad), demand_radps,
+            preview_distance_m, side_slip_per_yaw_rate_s, self._toeplitz_index, self._input_lag, free,
+            response, reference,
+        )
+
+
+@njit(cache=True)
+def _predict_front_model(
+    a: np.ndarray,
+    b: np.ndarray,
+    c4: np.ndarray,
+    d4: np.ndarray,
+    lf_m: float,
+    vx: float,
+    sample_time_s: float,
+    state: np.ndarray,
+    previous_steer_rad: float,
+    demand_radps: np.ndarray,
+    preview_distance_m: float,
+    side_slip_per_yaw_rate_s: float,
+    toeplitz_index: np.ndarray,
+    input_lag: np.ndarray,
+    free: np.ndarray,
+    response: np.ndarray,
+    reference: np.ndarray,
+) -> None:
+    """:meth:`Predictor.predict_front_model`: ZOH (:func:`_zoh_exponential`), the outputs
+    (:func:`_front_model_outputs`), :func:`_predict_outputs` and :func:`_fill_reference`."""
+    n = a.shape[0]
+    phi = _zoh_exponential(a, b, sample_time_s)
+    ad = phi[:n, :n].copy()
+    columns = np.empty((n, 3))
+    for i in range(n):
+        columns[i, 0] = phi[i, n]
+        columns[i, 1] = phi[i, n + 1]
+        columns[i, 2] = state[i]
+    n_out = free.shape[1]
+    c = np.empty((n_out, n))
+    d = np.empty((n_out, 2))
+    _front_model_outputs(c4, d4, lf_m, vx, c, d)
+    _predict_outputs(
+        ad, columns, c, d[:, 0].copy(), d[:, 1].copy(), np.zeros(n_out), previous_steer_rad, 0.0,
+        demand_radps, toeplitz_index, input_lag, free, response,
+    )
+    _fill_reference(vx, preview_distance_m, demand_radps, side_slip_per_yaw_rate_s, reference)
+
 
 @intrinsic
 def _fused_multiply_add(typingctx, x, y, z):
@@ -354,6 +437,40 @@ def blas_order_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def blas_order_transposed_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """``out = x.T @ y`` with :func:`blas_order_matmul`'s chains (each element's in order over
+    the rows of x and y), the rows taken one after another so that the chains of all elements
+    run side by side on contiguous rows (faster for tall x, y; the same bits)."""
+    inner, rows = x.shape
+    cols = y.shape[1]
+    out[:] = 0.0
+    for k in range(inner):
+        for i in range(rows):
+            xki = x[k, i]
+            for j in range(cols):
+                out[i, j] = _fused_multiply_add(xki, y[k, j], out[i, j])
+
+
+@njit(cache=True)
+def _fill_power_columns(ad: np.ndarray, columns: np.ndarray, powers: np.ndarray) -> None:
+    """:func:`power_columns` into ``powers`` (count + 1, *columns.shape), by the same doubling,
+    the products through :func:`blas_order_matmul`."""
+    count = powers.shape[0] - 1
+    powers[0] = columns
+    ad_h = ad.copy()
+    squared = np.empty_like(ad_h)
+    have = 1
+    while have <= count:
+        take = min(have, count + 1 - have)
+        for n in range(take):
+            blas_order_matmul(ad_h, powers[n], powers[have + n])
+        have += take
+        if have <= count:
+            blas_order_matmul(ad_h, ad_h, squared)
+            ad_h[:] = squared
+
+
+@njit(cache=True)
 def _predict_outputs(
     ad: np.ndarray,
     columns: np.ndarray,
@@ -381,18 +498,7 @@ def _predict_outputs(
     n_p, n_out = free.shape
     n_state, width = columns.shape
     powers = np.empty((n_p + 1, n_state, width))
-    powers[0] = columns
-    ad_h = ad.copy()
-    squared = np.empty_like(ad)
-    have = 1
-    while have <= n_p:
-        take = min(have, n_p + 1 - have)
-        for n in range(take):
-            blas_order_matmul(ad_h, powers[n], powers[have + n])
-        have += take
-        if have <= n_p:
-            blas_order_matmul(ad_h, ad_h, squared)
-            ad_h[:] = squared
+    _fill_power_columns(ad, columns, powers)
     outputs = np.empty((n_p + 1, n_out, width))
     for n in range(n_p + 1):
         blas_order_matmul(c, powers[n], outputs[n])
@@ -485,11 +591,26 @@ def reference_outputs(
     vx = model_speed_mps(vx_mps)
     if side_slip_per_yaw_rate_s is None:
         side_slip_per_yaw_rate_s = bicycle.side_slip_per_yaw_rate_s(vx)
-    ref = np.zeros((demand_radps.size, NUM_WEIGHTED_OUTPUTS))
-    ref[:, HEADING_ERROR] = side_slip_per_yaw_rate_s * demand_radps
-    ref[:, PREVIEW_DEVIATION] = preview_distance_m**2 * demand_radps / (2.0 * vx)
-    ref[:, YAW_RATE] = demand_radps
+    ref = np.empty((demand_radps.size, NUM_WEIGHTED_OUTPUTS))
+    _fill_reference(
+        float(vx), float(preview_distance_m), demand_radps, float(side_slip_per_yaw_rate_s), ref
+    )
     return ref
+
+
+@njit(cache=True)
+def _fill_reference(
+    vx: float, preview_distance_m: float, demand_radps: np.ndarray, side_slip_per_yaw_rate_s: float,
+    reference: np.ndarray,
+) -> None:
+    """:func:`reference_outputs` into ``reference`` (Np, 4), ``vx`` the model speed."""
+    preview_squared = preview_distance_m**2
+    for i in range(demand_radps.size):
+        demand = demand_radps[i]
+        reference[i, LATERAL_DEVIATION] = 0.0
+        reference[i, HEADING_ERROR] = side_slip_per_yaw_rate_s * demand
+        reference[i, PREVIEW_DEVIATION] = preview_squared * demand / (2.0 * vx)
+        reference[i, YAW_RATE] = demand
 
 
 def preview_yaw_rate_demand(
@@ -502,19 +623,48 @@ def preview_yaw_rate_demand(
     since the actual speed maps arc length to time). Beyond the path's end the path runs straight
     on (kappa = 0).
     """
+    demand = np.empty(steps)
+    _fill_yaw_rate_demand(
+        path.s, path.speed, path.curvature, float(arc_length_m), float(vx_mps), float(sample_time_s), demand
+    )
+    return demand
+
+
+@njit(cache=True)
+def _fill_yaw_rate_demand(
+    path_s: np.ndarray,
+    path_speed: np.ndarray,
+    path_curvature: np.ndarray,
+    arc_length_m: float,
+    vx_mps: float,
+    sample_time_s: float,
+    demand: np.ndarray,
+) -> None:
+    """:func:`preview_yaw_rate_demand` into ``demand`` (numpy's interpolation, numba's copy of it;
+    the running sum in order)."""
+    steps = demand.size
     speed_now = max(vx_mps, 0.0)
-    offsets = np.arange(steps) * sample_time_s
-    profile_here = float(np.interp(arc_length_m, path.s, path.speed))
-    # First pass at the current speed to locate the profile; second pass integrates it.
-    s_guess = arc_length_m + speed_now * offsets
-    speeds = np.maximum(speed_now + np.interp(s_guess, path.s, path.speed) - profile_here, 0.0)
+    profile_here = np.interp(arc_length_m, path_s, path_speed)
+    s_guess = np.empty(steps)
+    for m in range(steps):
+        s_guess[m] = arc_length_m + speed_now * (m * sample_time_s)
+    speeds = np.interp(s_guess, path_s, path_speed)
+    for m in range(steps):
+        speeds[m] = max(speed_now + speeds[m] - profile_here, 0.0)
     arc = np.empty(steps)
     arc[0] = arc_length_m
-    np.cumsum(speeds[:-1] * sample_time_s, out=arc[1:])
-    arc[1:] += arc_length_m
-    curvature = np.interp(arc, path.s, path.curvature)
-    curvature[arc > path.length_m] = 0.0
-    return curvature * speeds
+    total = 0.0
+    for m in range(1, steps):
+        total = total + speeds[m - 1] * sample_time_s
+        arc[m] = total
+    for m in range(1, steps):
+        arc[m] = arc[m] + arc_length_m
+    curvature = np.interp(arc, path_s, path_curvature)
+    length_m = path_s[-1]
+    for m in range(steps):
+        if arc[m] > length_m:
+            curvature[m] = 0.0
+        demand[m] = curvature[m] * speeds[m]
 
 
 def predict_state_over_delay(
@@ -548,27 +698,68 @@ def predict_state_over_delay(
     substep = duration_s / steps
     if rear_angles_rad is None:
         a, b = bicycle.error_dynamics(vx, rear_ratio)
+        rear = np.empty(0)
     else:
         a, b = bicycle.error_dynamics_both_axles(vx)
-    ad, bd = discretise_zoh(a, b, substep)
-    mid_times = (np.arange(steps) + 0.5) * substep
-    index = np.searchsorted(steer_change_times_s, mid_times, side="right") - 1
-    steer = np.asarray(steer_angles_rad, dtype=float)[np.maximum(index, 0)]
-    speed = max(vx_mps, 0.0)
-    arc = arc_length_m + speed * mid_times
-    curvature = np.interp(arc, path.s, path.curvature)
-    curvature[arc > path.length_m] = 0.0
+        rear = np.asarray(rear_angles_rad, dtype=float)
     # x(N) = Ad^N x(0) + sum_n Ad^n Bd u_(N-1-n): the powers applied to [Bd, x(0)], then one
-    # contraction with the inputs in reverse order.
-    width = bd.shape[1]
-    columns = np.empty((4, width + 1))
-    columns[:, :width] = bd
-    columns[:, width] = state
-    powers = power_columns(ad, columns, steps)
+    # contraction with the inputs in reverse order (numpy's, as before: its summation order).
+    width = b.shape[1]
+    powers = np.empty((steps + 1, 4, width + 1))
     inputs = np.empty((steps, width))
-    inputs[:, 0] = steer[::-1]
-    if rear_angles_rad is not None:
-        inputs[:, 1] = np.asarray(rear_angles_rad, dtype=float)[np.maximum(index, 0)][::-1]
-    inputs[:, width - 1] = (curvature * speed)[::-1]
+    _delay_powers_and_inputs(
+        a, b, substep, np.asarray(state, dtype=float), np.asarray(steer_change_times_s, dtype=float),
+        np.asarray(steer_angles_rad, dtype=float), rear, path.s, path.curvature, float(arc_length_m),
+        max(float(vx_mps), 0.0), powers, inputs,
+    )
     x = powers[steps, :, width] + np.einsum("nij,nj->i", powers[:steps, :, :width], inputs)
-    return x, float(arc_length_m + speed * duration_s)
+    return x, float(arc_length_m + max(vx_mps, 0.0) * duration_s)
+
+
+@njit(cache=True)
+def _delay_powers_and_inputs(
+    a: np.ndarray,
+    b: np.ndarray,
+    substep_s: float,
+    state: np.ndarray,
+    change_times_s: np.ndarray,
+    steer_angles_rad: np.ndarray,
+    rear_angles_rad: np.ndarray,
+    path_s: np.ndarray,
+    path_curvature: np.ndarray,
+    arc_length_m: float,
+    speed_mps: float,
+    powers: np.ndarray,
+    inputs: np.ndarray,
+) -> None:
+    """:func:`predict_state_over_delay` up to the contraction, into ``powers`` (Ad^n [Bd, x(0)],
+    n = 0..steps) and ``inputs`` (the substeps' inputs, last first): ZOH at the substep, the
+    angle acting at each substep's midpoint (the last change at or before it; the first angle
+    before the first change), the yaw-rate demand kappa(s) V_x at the midpoint's arc length
+    (numpy's interpolation, numba's copy of it; straight beyond the path's end)."""
+    n = a.shape[0]
+    steps, width = inputs.shape
+    phi = _zoh_exponential(a, b, substep_s)
+    columns = np.empty((n, width + 1))
+    for i in range(n):
+        for j in range(width):
+            columns[i, j] = phi[i, n + j]
+        columns[i, width] = state[i]
+    _fill_power_columns(phi[:n, :n].copy(), columns, powers)
+    arc = np.empty(steps)
+    for m in range(steps):
+        arc[m] = arc_length_m + speed_mps * ((m + 0.5) * substep_s)
+    curvature = np.interp(arc, path_s, path_curvature)
+    length_m = path_s[-1]
+    for m in range(steps):
+        mid_time = (m + 0.5) * substep_s
+        acting = 0
+        while acting + 1 < change_times_s.size and change_times_s[acting + 1] <= mid_time:
+            acting += 1
+        if arc[m] > length_m:
+            curvature[m] = 0.0
+        row = steps - 1 - m
+        inputs[row, 0] = steer_angles_rad[acting]
+        if rear_angles_rad.size:
+            inputs[row, 1] = rear_angles_rad[acting]
+        inputs[row, width - 1] = curvature[m] * speed_mps
