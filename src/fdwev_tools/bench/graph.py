@@ -1,75 +1,172 @@
-"""Real-time factor of the whole lockstep graph (issue 8): composed in one process against one
-process per node, CC and MPC, side by side in one run.
+"""Real-time factor and start-up time of the whole lockstep graph (issues 8 and 16): composed in
+one process against one process per node, CC and MPC, side by side in one run.
 
-Run: ``scripts/bench_graph [--repeats N]``.
+Run: ``scripts/bench_graph [--repeats N] [--baseline-tree DIR]``.
 
 Each repeat runs, in turn, every (controller, graph) pair through the scenario (default: the
 park at 30 km/h) with all six nodes, the recorder included, exactly as ``scripts/demo`` and
-``scripts/launch`` do; the real-time factor is the sim's own (sim time advanced over wall time
-since its first step, start-up excluded). Printed per pair: the median and the range over the
-repeats, the ratio composed / separate per controller, and whether the >= 10x target is met.
-The machine's load is printed before and after: on a shared machine compare the ratios, not the
-absolute figures. Every run must reach the goal; a run that does not is reported and counts as
-a failure (exit status 1).
+``scripts/launch`` do. Every run is a fresh process of the tree's own Python, so its start-up
+(imports, node construction, discovery) is measured as a user sees it. Two figures per run:
+
+* the real-time factor, the sim's own (sim time advanced over wall time since its first step,
+  start-up excluded);
+* the first step: wall time from the start of the process until the launcher sees the sim
+  running (the run status on ``/diagnostics`` leaves ``waiting`` at the first answered step).
+
+``--baseline-tree DIR`` runs another checkout of the project (with its own ``.venv``, e.g. a
+``git worktree`` of an older commit) in the same loop, alternating with this one run by run, so
+both see the same load of a shared machine: compare the ratios, not the absolute figures. Printed
+per tree and pair: the median and the range over the repeats, the ratio composed / separate, and
+with a baseline the ratio of each median to the baseline's. Every run must reach the goal; a run
+that does not is reported and counts as a failure (exit status 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
-from fdwev_tools.launch import run_graph
+from fdwev_tools.arguments import OneLineParser
 
-TARGET_RTF = 10.0
+#: The real-time factors issue 16 asks for, by (controller, graph).
+TARGET_RTF = {("cc", "composed"): 25.0, ("mpc", "composed"): 20.0,
+              ("cc", "separate"): 12.0, ("mpc", "separate"): 10.0}
+#: The first step's wall time from the launch issue 16 asks for, by graph [s].
+TARGET_FIRST_STEP_S = {"composed": 1.5, "separate": 2.5}
 GRAPHS = {"composed": True, "separate": False}
+THIS_TREE = Path(__file__).resolve().parents[3]
+
+#: One run in a fresh process of a tree's Python: only the launcher's GraphRun, which every
+#: version of the project has; prints the run's figures as one JSON line.
+_ONE_RUN = """
+import json, sys, time
+from pathlib import Path
+from fdwev_tools.launch import FINAL_STATES, GraphRun
+scenario, controller, speed, out, single = sys.argv[1:6]
+run = GraphRun(scenario, controller, float(speed), Path(out), single_process=single == "1",
+               record=True, quiet=True)
+first_step = None
+result = None
+try:
+    while (result := run.poll()) is None:
+        if first_step is None and run.watcher.state != "waiting":
+            first_step = time.monotonic()
+finally:
+    run.stop(finished=result is not None and result.state in FINAL_STATES)
+print(json.dumps({"exit_code": result.exit_code, "state": result.state, "message": result.message,
+                  "rtf": float(result.values.get("real_time_factor", "nan")),
+                  "first_step_monotonic": first_step}))
+"""
+
+
+def run_once(tree: Path, scenario: str, controller: str, speed_kmh: float, out: Path,
+             single_process: bool) -> dict:
+    """One run of ``tree``'s graph in a fresh process; its figures (``first_step_s`` from the
+    process start; CLOCK_MONOTONIC is one clock for every process of the host)."""
+    cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _ONE_RUN, scenario, controller,
+           str(speed_kmh), str(out), "1" if single_process else "0"]
+    started = time.monotonic()
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False)
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"exit_code": proc.returncode or 1, "state": "crashed", "message": tail}
+    figures = json.loads(lines[-1])
+    first = figures.pop("first_step_monotonic")
+    figures["first_step_s"] = float("nan") if first is None else first - started
+    return figures
+
+
+def _tree_problem(tree: Path) -> str | None:
+    if not (tree / ".venv" / "bin" / "python").is_file():
+        return f"{tree} has no .venv/bin/python (run its scripts/setup first)"
+    if not (tree / "src" / "fdwev_tools" / "launch.py").is_file():
+        return f"{tree} is no checkout of this project (no src/fdwev_tools/launch.py)"
+    return None
+
+
+def _spread(values: list[float]) -> str:
+    return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="bench_graph", description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--scenario", default="park")
     parser.add_argument("--speed-kmh", type=float, default=30.0)
-    parser.add_argument("--controllers", nargs="+", default=["cc", "mpc"])
+    parser.add_argument("--controllers", nargs="+", default=["cc", "mpc"], choices=["cc", "mpc"])
+    parser.add_argument("--graphs", nargs="+", default=list(GRAPHS), choices=list(GRAPHS))
+    parser.add_argument("--baseline-tree", type=Path, default=None, metavar="DIR",
+                        help="another checkout of the project (with its .venv) run alternately")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
+    trees = {"this": THIS_TREE}
+    if args.baseline_tree is not None:
+        if problem := _tree_problem(args.baseline_tree.resolve()):
+            parser.error(f"--baseline-tree: {problem}")
+        trees["baseline"] = args.baseline_tree.resolve()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
-    factors: dict[tuple[str, str], list[float]] = {}
+    rtf: dict[tuple[str, str, str], list[float]] = {}
+    first: dict[tuple[str, str, str], list[float]] = {}
     failures = 0
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for repeat in range(args.repeats):
             for controller in args.controllers:
-                for graph, single_process in GRAPHS.items():
-                    out = Path(tmp) / f"{repeat}_{controller}_{graph}"
-                    result = run_graph(args.scenario, controller, args.speed_kmh, out,
-                                       single_process=single_process, record=True, quiet=True)
-                    rtf = float(result.values.get("real_time_factor", "nan"))
-                    if result.exit_code != 0:
-                        failures += 1
-                        print(f"  {controller} {graph}: {result.state}: {result.message}")
-                        continue
-                    factors.setdefault((controller, graph), []).append(rtf)
-                    print(f"  repeat {repeat + 1}: {controller:4s} {graph:9s} {rtf:5.1f}x "
-                          f"({result.wall_time_s:.1f} s wall incl. start-up)", flush=True)
+                for graph in args.graphs:
+                    # Alternate the order of the trees from repeat to repeat: neither always goes first.
+                    order = list(trees) if repeat % 2 == 0 else list(reversed(trees))
+                    for tree_name in order:
+                        out = Path(tmp) / f"{tree_name}_{repeat}_{controller}_{graph}"
+                        fig = run_once(trees[tree_name], args.scenario, controller, args.speed_kmh,
+                                       out, GRAPHS[graph])
+                        if fig["exit_code"] != 0:
+                            failures += 1
+                            print(f"  {tree_name} {controller} {graph}: {fig['state']}: {fig['message']}")
+                            continue
+                        key = (tree_name, controller, graph)
+                        rtf.setdefault(key, []).append(fig["rtf"])
+                        first.setdefault(key, []).append(fig["first_step_s"])
+                        print(f"  repeat {repeat + 1}: {tree_name:8s} {controller:4s} {graph:9s} "
+                              f"{fig['rtf']:5.1f}x, first step {fig['first_step_s']:.2f} s", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
-    print(f"\n{args.scenario} at {args.speed_kmh:g} km/h, {args.repeats} repeats, real-time factor:")
-    print("| controller | graph | median | min-max | >= 10x |")
-    print("|---|---|---|---|---|")
-    for (controller, graph), values in factors.items():
-        median = statistics.median(values)
-        print(f"| {controller} | {graph} | {median:.1f} | {min(values):.1f}-{max(values):.1f} | "
-              f"{'yes' if median >= TARGET_RTF else 'no'} |")
-    for controller in args.controllers:
-        composed, separate = factors.get((controller, "composed")), factors.get((controller, "separate"))
-        if composed and separate:
-            print(f"{controller}: composed / separate = "
-                  f"{statistics.median(composed) / statistics.median(separate):.2f}")
+    print(f"\n{args.scenario} at {args.speed_kmh:g} km/h, {args.repeats} repeats; median (min-max):")
+    print("| tree | controller | graph | real-time factor | target | first step [s] | target |")
+    print("|---|---|---|---|---|---|---|")
+    for (tree_name, controller, graph), values in rtf.items():
+        target, first_target = TARGET_RTF[(controller, graph)], TARGET_FIRST_STEP_S[graph]
+        first_values = first[(tree_name, controller, graph)]
+        print(f"| {tree_name} | {controller} | {graph} | {_spread(values)} | "
+              f"{'met' if statistics.median(values) >= target else 'missed'} (>= {target:g}) | "
+              f"{_spread(first_values)} | "
+              f"{'met' if statistics.median(first_values) <= first_target else 'missed'} "
+              f"(<= {first_target:g}) |")
+    for tree_name in trees:
+        for controller in args.controllers:
+            composed = rtf.get((tree_name, controller, "composed"))
+            separate = rtf.get((tree_name, controller, "separate"))
+            if composed and separate:
+                print(f"{tree_name} {controller}: composed / separate = "
+                      f"{statistics.median(composed) / statistics.median(separate):.2f}")
+    if "baseline" in trees:
+        for (tree_name, controller, graph), values in rtf.items():
+            base = rtf.get(("baseline", controller, graph))
+            if tree_name == "this" and base:
+                ratio = statistics.median(values) / statistics.median(base)
+                first_ratio = (statistics.median(first[("this", controller, graph)])
+                               / statistics.median(first[("baseline", controller, graph)]))
+                print(f"this / baseline {controller} {graph}: real-time factor x{ratio:.2f}, "
+                      f"first step x{first_ratio:.2f}")
     return 1 if failures else 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())
