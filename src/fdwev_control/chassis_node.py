@@ -40,7 +40,6 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from fdwev_msgs.msg import SteeringCommand, SteeringMode, WheelCommand, WheelStates
-from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from fdwev_common import graph_contract as contract
@@ -57,6 +56,7 @@ from fdwev_control.allocation import (
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import diagnostic
+from fdwev_node.odometry import OdometrySample
 from fdwev_node.parameters import (
     ParameterSet,
     ParamSpec,
@@ -94,7 +94,7 @@ class ChassisNode(Node):
         self._mode_pub = topics.publisher(self, contract.STEERING_MODE)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.STEERING_CMD, self._on_steering)
-        topics.subscription(self, contract.ODOM, self._on_odometry)
+        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states)
 
         self._join: LockstepJoin[WheelCommand] = LockstepJoin(("steering", "odometry", "wheel_states"))
@@ -175,8 +175,9 @@ class ChassisNode(Node):
             return None
         return _measurement_from(j.sample("odometry", stamp), j.sample("wheel_states", stamp))
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
+    def _on_odometry(self, data: bytes) -> None:
+        msg = OdometrySample.from_cdr(data)
+        stamp = msg.stamp_ns
         self._newest_odometry_ns = max(self._newest_odometry_ns, stamp)
         arrival = self._join.offer("odometry", stamp, msg)
         if arrival is Arrival.REPEATED and self._answered_by_watchdog:
@@ -307,13 +308,13 @@ def _command_from(msg: SteeringCommand) -> ChassisCommand:
     )
 
 
-def _measurement_from(odometry: Odometry, wheels: WheelStates) -> ChassisMeasurement:
+def _measurement_from(odometry: OdometrySample, wheels: WheelStates) -> ChassisMeasurement:
     def four(values: Any) -> tuple[float, float, float, float]:
         return tuple(float(v) for v in values)  # type: ignore[return-value]
 
     return ChassisMeasurement(
-        speed_mps=odometry.twist.twist.linear.x,
-        yaw_rate_radps=odometry.twist.twist.angular.z,
+        speed_mps=odometry.vx_mps,
+        yaw_rate_radps=odometry.yaw_rate_radps,
         normal_load_n=four(wheels.normal_load_n),
         lateral_force_n=four(wheels.lateral_force_n),
         angular_speed_radps=four(wheels.angular_speed_radps),

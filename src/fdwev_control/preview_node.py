@@ -23,7 +23,6 @@ from __future__ import annotations
 from typing import Any
 
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
-from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from fdwev_common import graph_contract as contract
@@ -32,10 +31,10 @@ from fdwev_common.path_geometry import ReferencePath
 from fdwev_control import fuzzy_preview, preview
 from fdwev_control.preview import PreviewComputer
 from fdwev_control.tracking import PreviewInfo
-from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
+from fdwev_msgs_py.conversions import ns_to_stamp, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import InputFaultReporter
-from fdwev_node.odometry import planar_odometry
+from fdwev_node.odometry import OdometrySample, planar_odometry
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
 
@@ -72,7 +71,7 @@ class PreviewNode(Node):
         self._preview_pub = topics.publisher(self, contract.PREVIEW)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
-        topics.subscription(self, contract.ODOM, self._on_odometry)
+        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         self._path: ReferencePath | None = None
         self._path_error = "no trajectory received yet"
         self._frame_id = "map"
@@ -102,8 +101,9 @@ class PreviewNode(Node):
         self._frame_id = msg.header.frame_id or "map"
         self._hint = None
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
+    def _on_odometry(self, data: bytes) -> None:
+        msg = OdometrySample.from_cdr(data)
+        stamp = msg.stamp_ns
         arrival = self._join.offer("odometry", stamp, msg)
         if arrival is Arrival.REPEATED:
             self._preview_pub.publish(self._join.reply)
@@ -118,13 +118,13 @@ class PreviewNode(Node):
             self._report(msg, str(exc))
             return
         self._hint = info.arc_length_m
-        out = preview_msg(info, msg.header.stamp, self._frame_id)
+        out = preview_msg(info, ns_to_stamp(stamp), self._frame_id)
         self._preview_pub.publish(out)
         self._join.answer(stamp, out)
         self._report(msg, None)
 
-    def _report(self, msg: Odometry, fault: str | None) -> None:
-        self._faults.report(msg.header.stamp, fault)
+    def _report(self, msg: OdometrySample, fault: str | None) -> None:
+        self._faults.report(ns_to_stamp(msg.stamp_ns), fault)
 
 
 def main(args: list[str] | None = None) -> None:

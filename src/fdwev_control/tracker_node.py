@@ -68,7 +68,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, SteeringCommand, SteeringMode
-from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -82,10 +81,10 @@ from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.plugin_registry import load_plugins
 from fdwev_control import cc_controller, mpc_controller
 from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
-from fdwev_msgs_py.conversions import stamp_to_ns, trajectory_from_msg
+from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import InputFaultReporter, diagnostic
-from fdwev_node.odometry import planar_odometry
+from fdwev_node.odometry import OdometrySample, planar_odometry
 from fdwev_node.parameters import (
     ParameterSet,
     ParamSpec,
@@ -231,7 +230,7 @@ class TrackerNode(Node):
         self._status_pub = topics.publisher(self, contract.CONTROL_STATUS)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
-        topics.subscription(self, contract.ODOM, self._on_odometry)
+        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         topics.subscription(self, contract.PREVIEW, self._on_preview)
         topics.subscription(self, contract.STEERING_MODE, self._on_steering_mode)
         self._path: ReferencePath | None = None
@@ -400,8 +399,9 @@ class TrackerNode(Node):
             return
         self._path, self._path_stamp_ns, self._path_error = path, stamp_to_ns(msg.header.stamp), ""
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
+    def _on_odometry(self, data: bytes) -> None:
+        msg = OdometrySample.from_cdr(data)
+        stamp = msg.stamp_ns
         if self._join.offer("odometry", stamp, msg) is Arrival.REPEATED:
             # Only odometry: the preview node answers the same re-sent step too.
             cmd, status = self._join.reply
@@ -438,7 +438,7 @@ class TrackerNode(Node):
             return
         angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
         cmd = SteeringCommand()
-        cmd.header.stamp = odom_msg.header.stamp
+        cmd.header.stamp = ns_to_stamp(stamp)
         cmd.header.frame_id = "base_link"
         cmd.front_wheel_angle_rad = angle
         cmd.steering_wheel_angle_rad = self._vehicle.chassis.steering_ratio * angle
@@ -464,7 +464,9 @@ class TrackerNode(Node):
         self._last_angle, self._last_cmd_ns = angle, stamp
         self._report(odom_msg, None)
 
-    def _tracking_input(self, stamp: int, odom_msg: Odometry, preview_msg: PreviewState) -> TrackingInput:
+    def _tracking_input(
+        self, stamp: int, odom_msg: OdometrySample, preview_msg: PreviewState
+    ) -> TrackingInput:
         """The controller's input, or ValueError naming what is wrong with the inputs."""
         odom = planar_odometry(odom_msg)
         if self._steering is None:
@@ -515,9 +517,9 @@ class TrackerNode(Node):
                 limits.append("node_rate_limit")
         return float(angle), limits
 
-    def _report(self, odom_msg: Odometry, fault: str | None) -> None:
-        values = {"controller": self._controller_name, "stamp_ns": str(stamp_to_ns(odom_msg.header.stamp))}
-        self._faults.report(odom_msg.header.stamp, fault, values)
+    def _report(self, odom_msg: OdometrySample, fault: str | None) -> None:
+        values = {"controller": self._controller_name, "stamp_ns": str(odom_msg.stamp_ns)}
+        self._faults.report(ns_to_stamp(odom_msg.stamp_ns), fault, values)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,14 +1,71 @@
-"""The planar pose and body twist of a nav_msgs/Odometry, with a check for non-finite fields."""
+"""The planar pose and body twist of a nav_msgs/Odometry, with a check for non-finite fields.
+
+The graph's odometry readers (preview, tracker, chassis, the planner on a replan) subscribe to
+``vehicle/odom`` raw and decode only the fields they read from the CDR bytes
+(:meth:`OdometrySample.from_cdr`): rclpy's decode of the whole message into Python objects (two
+36-element covariances, a dozen nested messages) was the costliest step of a lockstep callback.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 from typing import Any
 
 from nav_msgs.msg import Odometry
 
 from fdwev_common.scenario import Pose2D
+
+#: CDR encapsulation identifiers (the first two bytes) of plain little- and big-endian CDR.
+_CDR_LE, _CDR_BE = b"\x00\x01", b"\x00\x00"
+_ENCAPSULATION_BYTES = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometrySample:
+    """The fields of a nav_msgs/Odometry the graph's nodes read, as published (unchecked):
+    the header stamp, the planar part of the pose (in the odometry's frame) and of the twist (in
+    base_link)."""
+
+    stamp_ns: int
+    x_m: float
+    y_m: float
+    #: The orientation quaternion (x, y, z, w).
+    orientation: tuple[float, float, float, float]
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+
+    @classmethod
+    def from_msg(cls, msg: Odometry) -> OdometrySample:
+        p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        return cls(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec),
+                   p.x, p.y, (q.x, q.y, q.z, q.w), t.linear.x, t.linear.y, t.angular.z)
+
+    @classmethod
+    def from_cdr(cls, data: bytes) -> OdometrySample:
+        """Decode the serialised message (as a raw subscription gets it): the header stamp, the
+        two frame-id strings (their lengths place what follows), then the pose, its covariance
+        (36 doubles, skipped) and the twist. ValueError for bytes that are no Odometry."""
+        kind = data[:2]
+        if kind not in (_CDR_LE, _CDR_BE) or len(data) < _ENCAPSULATION_BYTES + 16:
+            raise ValueError(f"not a plain-CDR nav_msgs/Odometry ({len(data)} bytes, header {kind!r})")
+        order = "<" if kind == _CDR_LE else ">"
+        body = memoryview(data)[_ENCAPSULATION_BYTES:]
+        try:
+            sec, nanosec, frame_len = struct.unpack_from(order + "iII", body, 0)
+            offset = 12 + frame_len  # header.frame_id: length (with its NUL), bytes
+            offset += -offset % 4
+            (child_len,) = struct.unpack_from(order + "I", body, offset)
+            offset += 4 + child_len  # child_frame_id
+            offset += -offset % 8  # doubles are 8-aligned
+            x, y, _z, qx, qy, qz, qw = struct.unpack_from(order + "7d", body, offset)
+            offset += (7 + 36) * 8  # pose.pose, pose.covariance
+            vx, vy, _vz, _wx, _wy, wz = struct.unpack_from(order + "6d", body, offset)
+        except struct.error as exc:
+            raise ValueError(f"truncated nav_msgs/Odometry ({len(data)} bytes): {exc}") from None
+        return cls(sec * 1_000_000_000 + nanosec, x, y, (qx, qy, qz, qw), vx, vy, wz)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,24 +80,29 @@ class PlanarOdometry:
 
 def quaternion_yaw(q: Any) -> float:
     """The rotation about z of a geometry_msgs/Quaternion (its yaw, for a planar pose)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return _yaw(q.x, q.y, q.z, q.w)
 
 
-def planar_odometry(msg: Odometry) -> PlanarOdometry:
+def _yaw(x: float, y: float, z: float, w: float) -> float:
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def planar_odometry(odom: OdometrySample) -> PlanarOdometry:
     """Pose in the map frame and twist in base_link; raises ValueError naming non-finite fields."""
-    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    qx, qy, qz, qw = odom.orientation
     raw = {
-        "pose.position.x": p.x,
-        "pose.position.y": p.y,
-        "pose.orientation.x": q.x,
-        "pose.orientation.y": q.y,
-        "pose.orientation.z": q.z,
-        "pose.orientation.w": q.w,
-        "twist.linear.x": t.linear.x,
-        "twist.linear.y": t.linear.y,
-        "twist.angular.z": t.angular.z,
+        "pose.position.x": odom.x_m,
+        "pose.position.y": odom.y_m,
+        "pose.orientation.x": qx,
+        "pose.orientation.y": qy,
+        "pose.orientation.z": qz,
+        "pose.orientation.w": qw,
+        "twist.linear.x": odom.vx_mps,
+        "twist.linear.y": odom.vy_mps,
+        "twist.angular.z": odom.yaw_rate_radps,
     }
     bad = [name for name, value in raw.items() if not math.isfinite(value)]
     if bad:
         raise ValueError("odometry has non-finite " + ", ".join(bad))
-    return PlanarOdometry(Pose2D(p.x, p.y, quaternion_yaw(q)), t.linear.x, t.linear.y, t.angular.z)
+    return PlanarOdometry(Pose2D(odom.x_m, odom.y_m, _yaw(qx, qy, qz, qw)), odom.vx_mps, odom.vy_mps,
+                          odom.yaw_rate_radps)

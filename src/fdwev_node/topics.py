@@ -49,6 +49,11 @@ def publisher(node: Node, topic: Topic) -> Publisher:
     return node.create_publisher(message_class(topic.type), topic.name, QOS_PROFILES[topic.qos])
 
 
-def subscription(node: Node, topic: Topic, callback: Callable[[Any], None]) -> Subscription:
-    """``node``'s subscription to ``topic`` (its name resolved in the node's namespace)."""
-    return node.create_subscription(message_class(topic.type), topic.name, callback, QOS_PROFILES[topic.qos])
+def subscription(
+    node: Node, topic: Topic, callback: Callable[[Any], None], raw: bool = False
+) -> Subscription:
+    """``node``'s subscription to ``topic`` (its name resolved in the node's namespace);
+    ``raw``: the callback gets the serialised CDR bytes, undecoded."""
+    return node.create_subscription(
+        message_class(topic.type), topic.name, callback, QOS_PROFILES[topic.qos], raw=raw
+    )

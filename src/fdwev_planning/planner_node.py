@@ -50,7 +50,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from fdwev_msgs.msg import Obstacle, ObstacleArray
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
@@ -61,7 +61,7 @@ from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_msgs_py.conversions import trajectory_to_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import diagnostic
-from fdwev_node.odometry import planar_odometry, quaternion_yaw
+from fdwev_node.odometry import OdometrySample, planar_odometry, quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
 from fdwev_planning import path_optimizer
@@ -136,7 +136,7 @@ class PlannerNode(Node):
         self._markers_pub = topics.publisher(self, contract.OBSTACLE_MARKERS)
         self._diagnostics_pub = topics.publisher(self, contract.DIAGNOSTICS)
         # Replans from the car (module docstring): subscribed on the first replan request.
-        self._odometry: Odometry | None = None
+        self._odometry: OdometrySample | None = None
         self._odometry_subscription: Any = None
         self._odometry_timer: Any = None
         self._pending_replan: str | None = None
@@ -156,8 +156,8 @@ class PlannerNode(Node):
         self._request_replan("parameter change: " + ", ".join(sorted(changes)))
         return None
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        self._odometry = msg  # only kept: converted when a replan needs it
+    def _on_odometry(self, data: bytes) -> None:
+        self._odometry = OdometrySample.from_cdr(data)  # only kept: checked when a replan needs it
         if self._pending_replan is not None:
             self._replan_pending()
 
@@ -183,7 +183,9 @@ class PlannerNode(Node):
             return
         self._pending_replan = why if self._pending_replan is None else f"{self._pending_replan}; {why}"
         if self._odometry_subscription is None:
-            self._odometry_subscription = topics.subscription(self, contract.ODOM, self._on_odometry)
+            self._odometry_subscription = topics.subscription(
+                self, contract.ODOM, self._on_odometry, raw=True
+            )
         if self._odometry_timer is None:
             self._odometry_timer = self.create_timer(
                 self._params["odometry_wait_s"], self._on_odometry_wait_over,

@@ -391,6 +391,8 @@ class GraphRun:
         vehicle file, and ForeignGraphError for another graph in the domain, before anything
         starts."""
         from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        from rclpy.time_source import TimeSource
 
         from fdwev_node.runtime import make_executor
 
@@ -419,7 +421,13 @@ class GraphRun:
         self.log_dir = out_dir / f"{self.name}.logs"
         self.log_dir.mkdir(exist_ok=True)
         self.supervisor = Supervisor(self.log_dir, self.domain_id, ros_arguments)
-        self.node = Node(contract.SUPERVISOR_NODE, context=self.context)
+        # The launcher's node needs no sim time (it reads the run status). Composed, the process
+        # has one time source, the launcher's (one /clock subscription, not one per node): the
+        # nodes on sim time get use_sim_time false and their clocks follow it.
+        on_wall_time = [Parameter("use_sim_time", value=False)]
+        self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
+        self._time_source = TimeSource(node=self.node)  # on wall time: nothing subscribed yet
+        self._time_source.ros_time_is_active = single_process
         self.watcher = RunWatcher(self.node)
         self.executor.add_node(self.node)
         self._nodes: list[Any] = []
@@ -436,7 +444,12 @@ class GraphRun:
                     import rclpy.logging
 
                     rclpy.logging.set_logger_level(spec.name, rclpy.logging.LoggingSeverity.WARN)
-                node = _load_node_class(spec)(context=self.context)
+                on_sim_time = spec.name in contract.SIM_TIME_NODES
+                node = _load_node_class(spec)(
+                    context=self.context, parameter_overrides=on_wall_time if on_sim_time else []
+                )
+                if on_sim_time:
+                    self._time_source.attach_clock(node.get_clock())
                 self._nodes.append(node)
                 self.executor.add_node(node)
             else:

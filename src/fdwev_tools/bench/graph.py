@@ -23,7 +23,6 @@ that does not is reported and counts as a failure (exit status 1).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
