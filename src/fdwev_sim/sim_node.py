@@ -5,7 +5,8 @@ Publishes ``/clock`` (rosgraph_msgs/Clock), ``vehicle/odom`` (nav_msgs/Odometry:
 ``map -> odom``, the identity (the simulated odometry does not drift, so the odometry pose is the
 map pose), and on ``/tf`` at each step ``odom -> base_link`` (the odometry's pose) and
 ``base_link -> wheel_fl|fr|rl|rr`` (the wheel centres of the vehicle file, turned by the measured
-steering angles; the wheel spin is in ``vehicle/wheel_states``), ``vehicle/imu`` (sensor_msgs/Imu:
+steering angles; the wheel spin is in ``vehicle/wheel_states``; only while /tf has a
+subscriber: a viewer, the recorder), ``vehicle/imu`` (sensor_msgs/Imu:
 yaw rate, body accelerations incl. gravity on z, as an accelerometer reports them),
 ``vehicle/wheel_states``
 (fdwev_msgs/WheelStates) and ``/diagnostics`` (status ``graph_contract.SIM_RUN_STATUS``).
@@ -254,7 +255,8 @@ class SimNode(Node):
         self._reported_state = self._runner.run_state
         self._stalls = 0  # lockstep steps whose command was later than command_timeout_s
         self._stall_reports = 0  # warnings logged for the current step
-        self._messages: tuple[Clock, Odometry, Imu, WheelStates, TFMessage] | None = None
+        self._messages: tuple[Clock, Odometry, Imu, WheelStates, TFMessage | None] | None = None
+        self._templates = self._message_templates()
 
         check_period = max(0.001, min(p["resend_period_s"], p["command_timeout_s"]) / 4.0)
         self.create_timer(check_period, self._on_check_timer)
@@ -413,57 +415,72 @@ class SimNode(Node):
         self._publish_wall = now
         clock, odom, imu, wheels, tf = self._messages
         self._clock_pub.publish(clock)
-        if not resend:  # tf2 warns of a transform repeated with its stamp
-            self._tf_pub.publish(tf)
+        # The lockstep's inputs first (the preview node answers odometry), TF last.
         self._odom_pub.publish(odom)
-        self._imu_pub.publish(imu)
         self._wheel_pub.publish(wheels)
+        self._imu_pub.publish(imu)
+        if not resend and tf is not None:  # tf2 warns of a transform repeated with its stamp
+            self._tf_pub.publish(tf)
 
-    def _build_messages(self, m: VehicleSample) -> tuple[Clock, Odometry, Imu, WheelStates, TFMessage]:
-        stamp = ns_to_stamp(self._runner.stamp_ns)
-        clock = Clock(clock=stamp)
-        qz, qw = _yaw_quaternion(m.yaw_rad)
-        n = self._noise
+    def _message_templates(self) -> tuple[Clock, Odometry, Imu, WheelStates, TFMessage]:
+        """The step's messages with their constant fields (frames, covariances, wheel offsets)
+        set once; :meth:`_build_messages` fills in the step's values. One set is reused from step
+        to step: a publish serialises at once, and a re-send publishes the current step's."""
+        n, floor = self._noise, self._floor_var
 
         def var(std: float) -> float:
-            return max(std * std, self._floor_var)
+            return max(std * std, floor)
 
         odom = Odometry()
-        odom.header.stamp = stamp
         odom.header.frame_id = contract.ODOM_FRAME
         odom.child_frame_id = contract.BASE_FRAME
+        odom.pose.covariance = _diagonal(
+            var(n.position_std_m), var(n.position_std_m), floor, floor, floor, var(n.yaw_std_rad)
+        )
+        odom.twist.covariance = _diagonal(
+            var(n.velocity_std_mps), var(n.velocity_std_mps), floor, floor, floor, var(n.yaw_rate_std_radps)
+        )
+        imu = Imu()
+        imu.header.frame_id = contract.BASE_FRAME
+        imu.orientation_covariance = _diagonal(floor, floor, var(n.yaw_std_rad))
+        imu.angular_velocity_covariance = _diagonal(floor, floor, var(n.yaw_rate_std_radps))
+        imu.linear_acceleration.z = GRAVITY_MPS2  # specific force of a level vehicle
+        accel_var = var(n.acceleration_std_mps2)
+        imu.linear_acceleration_covariance = _diagonal(accel_var, accel_var, floor)
+        zero = ns_to_stamp(0)
+        tf = TFMessage(transforms=[
+            _transform(zero, contract.ODOM_FRAME, contract.BASE_FRAME, (0.0, 0.0, 0.0), 0.0),
+            *(_transform(zero, contract.BASE_FRAME, frame, offset, 0.0)
+              for frame, offset in zip(contract.WHEEL_FRAMES, self._wheel_offsets, strict=True)),
+        ])
+        return Clock(), odom, imu, WheelStates(), tf
+
+    def _build_messages(
+        self, m: VehicleSample
+    ) -> tuple[Clock, Odometry, Imu, WheelStates, TFMessage | None]:
+        """The step's messages from the measurement; no TF without a subscriber to it."""
+        stamp = ns_to_stamp(self._runner.stamp_ns)
+        clock, odom, imu, wheels, tf = self._templates
+        clock.clock = stamp
+        qz, qw = _yaw_quaternion(m.yaw_rad)
+
+        odom.header.stamp = stamp
         odom.pose.pose.position.x = m.x_m
         odom.pose.pose.position.y = m.y_m
         odom.pose.pose.orientation.z = qz
         odom.pose.pose.orientation.w = qw
-        odom.pose.covariance = _diagonal(
-            var(n.position_std_m), var(n.position_std_m), self._floor_var, self._floor_var,
-            self._floor_var, var(n.yaw_std_rad),
-        )
         odom.twist.twist.linear.x = m.vx_mps
         odom.twist.twist.linear.y = m.vy_mps
         odom.twist.twist.angular.z = m.yaw_rate_radps
-        odom.twist.covariance = _diagonal(
-            var(n.velocity_std_mps), var(n.velocity_std_mps), self._floor_var, self._floor_var,
-            self._floor_var, var(n.yaw_rate_std_radps),
-        )
 
-        imu = Imu()
         imu.header.stamp = stamp
-        imu.header.frame_id = contract.BASE_FRAME
         imu.orientation.z = qz
         imu.orientation.w = qw
-        floor = self._floor_var
-        imu.orientation_covariance = _diagonal(floor, floor, var(n.yaw_std_rad))
         imu.angular_velocity.z = m.yaw_rate_radps
-        imu.angular_velocity_covariance = _diagonal(floor, floor, var(n.yaw_rate_std_radps))
         imu.linear_acceleration.x = m.longitudinal_acceleration_mps2
         imu.linear_acceleration.y = m.lateral_acceleration_mps2
-        imu.linear_acceleration.z = GRAVITY_MPS2  # specific force of a level vehicle
-        accel_var = var(n.acceleration_std_mps2)
-        imu.linear_acceleration_covariance = _diagonal(accel_var, accel_var, self._floor_var)
 
-        wheels = wheel_states_to_msg(
+        wheel_states_to_msg(
             {
                 "steering_angle_rad": m.steering_angle_rad,
                 "angular_speed_radps": m.angular_speed_radps,
@@ -475,15 +492,15 @@ class SimNode(Node):
                 "lateral_force_n": m.lateral_force_n,
             },
             stamp,
+            wheels,
         )
-        base = _transform(stamp, contract.ODOM_FRAME, contract.BASE_FRAME, (m.x_m, m.y_m, 0.0), m.yaw_rad)
-        steered = [
-            _transform(stamp, contract.BASE_FRAME, frame, offset, float(angle))
-            for frame, offset, angle in zip(
-                contract.WHEEL_FRAMES, self._wheel_offsets, m.steering_angle_rad, strict=True
-            )
-        ]
-        return clock, odom, imu, wheels, TFMessage(transforms=[base, *steered])
+        if not self._tf_pub.get_subscription_count():  # TF is for viewers and bags only
+            return clock, odom, imu, wheels, None
+        base, *steered = tf.transforms
+        _place(base, stamp, (m.x_m, m.y_m, 0.0), m.yaw_rad)
+        for transform, offset, angle in zip(steered, self._wheel_offsets, m.steering_angle_rad, strict=True):
+            _place(transform, stamp, offset, float(angle))
+        return clock, odom, imu, wheels, tf
 
     def _publish_diagnostics(self) -> None:
         values = self._runner.diagnostic_values()
@@ -521,12 +538,17 @@ def _transform(
 ) -> TransformStamped:
     """The transform ``parent -> child``: ``translation`` and a rotation by ``yaw`` about z."""
     t = TransformStamped()
-    t.header.stamp = stamp
     t.header.frame_id = parent
     t.child_frame_id = child
+    _place(t, stamp, translation, yaw)
+    return t
+
+
+def _place(t: TransformStamped, stamp: Any, translation: tuple[float, float, float], yaw: float) -> None:
+    """Set ``t``'s stamp, ``translation`` and rotation by ``yaw`` about z."""
+    t.header.stamp = stamp
     t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = translation
     t.transform.rotation.z, t.transform.rotation.w = _yaw_quaternion(yaw)
-    return t
 
 
 def _diagonal(*variances: float) -> np.ndarray:
