@@ -15,6 +15,9 @@ from typing import Any, TypeVar
 import yaml
 
 T = TypeVar("T")
+#: PyYAML's safe loader, libyaml's C implementation where PyYAML has it (every node reads the
+#: scenario and vehicle files at its start; the pure-Python parser took a good part of it).
+_SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 class ConfigError(ValueError):
@@ -38,7 +41,7 @@ def read_yaml(file: str | Path) -> dict[str, Any]:
         raise ConfigError(path, "<file>", f"is not UTF-8 text (byte {exc.object[exc.start]:#04x} at "
                           f"offset {exc.start})") from exc
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_SAFE_LOADER)
     except yaml.YAMLError as exc:
         raise ConfigError(path, "<file>", f"is not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
