@@ -205,6 +205,16 @@ class TrackerNode(Node):
         self._model = loop_model_from(self._params.values)
         self._vehicle = self._model.vehicle
         self._controller_name = self._params["controller"]
+        # The topics first: discovery (the recorder's, the sim's start) goes on while the
+        # controllers are built; what arrives meanwhile waits in the queues (the lockstep sim
+        # re-sends its step until it is answered).
+        self._cmd_pub = topics.publisher(self, contract.STEERING_CMD)
+        self._status_pub = topics.publisher(self, contract.CONTROL_STATUS)
+        self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
+        topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
+        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
+        topics.subscription(self, contract.PREVIEW, self._on_preview)
+        topics.subscription(self, contract.STEERING_MODE, self._on_steering_mode)
         self._controller = build_controller(
             self._registry, self._controller_name, self._model, self._params.values
         )
@@ -226,13 +236,6 @@ class TrackerNode(Node):
             BUILD_CHECK_PERIOD_S, self._on_build_timer, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
         self._build_timer.cancel()
-        self._cmd_pub = topics.publisher(self, contract.STEERING_CMD)
-        self._status_pub = topics.publisher(self, contract.CONTROL_STATUS)
-        self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
-        topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
-        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
-        topics.subscription(self, contract.PREVIEW, self._on_preview)
-        topics.subscription(self, contract.STEERING_MODE, self._on_steering_mode)
         self._path: ReferencePath | None = None
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
