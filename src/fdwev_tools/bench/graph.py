@@ -13,6 +13,10 @@ park at 30 km/h) with all six nodes, the recorder included, exactly as ``scripts
 * the first step: wall time from the start of the process until the launcher sees the sim
   running (the run status on ``/diagnostics`` leaves ``waiting`` at the first answered step).
 
+Also printed: the CPU time per step of the launcher and every node process together, from the
+first step to the end: on a machine shared with other work the wall-clock figures above swing
+with its load, the work a step costs much less.
+
 ``--baseline-tree DIR`` runs another checkout of the project (with its own ``.venv``, e.g. a
 ``git worktree`` of an older commit) in the same loop, alternating with this one run by run, so
 both see the same load of a shared machine: compare the ratios, not the absolute figures. Printed
@@ -45,22 +49,34 @@ THIS_TREE = Path(__file__).resolve().parents[3]
 #: One run in a fresh process of a tree's Python: only the launcher's GraphRun, which every
 #: version of the project has; prints the run's figures as one JSON line.
 _ONE_RUN = """
-import json, sys, time
+import json, os, sys, time
 from pathlib import Path
 from fdwev_tools.launch import FINAL_STATES, GraphRun
 scenario, controller, speed, out, single = sys.argv[1:6]
+
+def cpu_s(pids):
+    total = 0
+    for pid in pids:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])  # utime, stime
+    return total / os.sysconf("SC_CLK_TCK")
+
 run = GraphRun(scenario, controller, float(speed), Path(out), single_process=single == "1",
                record=True, quiet=True)
-first_step = None
-result = None
+pids = [os.getpid(), *(proc.pid for _, proc in run.supervisor.children)]
+first_step = first_cpu = result = None
 try:
     while (result := run.poll()) is None:
         if first_step is None and run.watcher.state != "waiting":
-            first_step = time.monotonic()
+            first_step, first_cpu = time.monotonic(), cpu_s(pids)
+    end_cpu = cpu_s(pids)
 finally:
     run.stop(finished=result is not None and result.state in FINAL_STATES)
+steps = int(result.values.get("steps", 0))
 print(json.dumps({"exit_code": result.exit_code, "state": result.state, "message": result.message,
                   "rtf": float(result.values.get("real_time_factor", "nan")),
+                  "cpu_ms_per_step": 1e3 * (end_cpu - first_cpu) / steps if steps else float("nan"),
                   "first_step_monotonic": first_step}))
 """
 
@@ -116,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     rtf: dict[tuple[str, str, str], list[float]] = {}
     first: dict[tuple[str, str, str], list[float]] = {}
+    cpu: dict[tuple[str, str, str], list[float]] = {}
     failures = 0
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for repeat in range(args.repeats):
@@ -134,12 +151,15 @@ def main(argv: list[str] | None = None) -> int:
                         key = (tree_name, controller, graph)
                         rtf.setdefault(key, []).append(fig["rtf"])
                         first.setdefault(key, []).append(fig["first_step_s"])
+                        cpu.setdefault(key, []).append(fig["cpu_ms_per_step"])
                         print(f"  repeat {repeat + 1}: {tree_name:8s} {controller:4s} {graph:9s} "
-                              f"{fig['rtf']:5.1f}x, first step {fig['first_step_s']:.2f} s", flush=True)
+                              f"{fig['rtf']:5.1f}x, first step {fig['first_step_s']:.2f} s, "
+                              f"{fig['cpu_ms_per_step']:.2f} ms CPU per step", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     print(f"\n{args.scenario} at {args.speed_kmh:g} km/h, {args.repeats} repeats; median (min-max):")
-    print("| tree | controller | graph | real-time factor | target | first step [s] | target |")
-    print("|---|---|---|---|---|---|---|")
+    print("| tree | controller | graph | real-time factor | target | first step [s] | target | "
+          "CPU per step [ms] |")
+    print("|---|---|---|---|---|---|---|---|")
     for (tree_name, controller, graph), values in rtf.items():
         target, first_target = TARGET_RTF[(controller, graph)], TARGET_FIRST_STEP_S[graph]
         first_values = first[(tree_name, controller, graph)]
@@ -147,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'met' if statistics.median(values) >= target else 'missed'} (>= {target:g}) | "
               f"{_spread(first_values)} | "
               f"{'met' if statistics.median(first_values) <= first_target else 'missed'} "
-              f"(<= {first_target:g}) |")
+              f"(<= {first_target:g}) | {_spread(cpu[(tree_name, controller, graph)])} |")
     for tree_name in trees:
         for controller in args.controllers:
             composed = rtf.get((tree_name, controller, "composed"))
@@ -162,8 +182,10 @@ def main(argv: list[str] | None = None) -> int:
                 ratio = statistics.median(values) / statistics.median(base)
                 first_ratio = (statistics.median(first[("this", controller, graph)])
                                / statistics.median(first[("baseline", controller, graph)]))
+                cpu_ratio = (statistics.median(cpu[("this", controller, graph)])
+                             / statistics.median(cpu[("baseline", controller, graph)]))
                 print(f"this / baseline {controller} {graph}: real-time factor x{ratio:.2f}, "
-                      f"first step x{first_ratio:.2f}")
+                      f"first step x{first_ratio:.2f}, CPU per step x{cpu_ratio:.2f}")
     return 1 if failures else 0
 
 
