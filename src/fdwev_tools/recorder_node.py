@@ -107,6 +107,8 @@ class RecorderNode(Node):
         self._subscribed: dict[str, Any] = {}
         self._skipped: dict[str, str] = {}
         self._qos_warned: set[str] = set()
+        #: Publishers per subscribed topic when they were last compared with its subscription.
+        self._publisher_counts: dict[str, int] = {}
         self._latest_clock_ns = 0
         self._closed = False
         # Wall-clock timers: discovery, splits and reports must run before /clock exists too.
@@ -175,6 +177,11 @@ class RecorderNode(Node):
         subscription was made for: DDS does not connect them, so its messages are not recorded."""
         if topic in self._qos_warned:
             return
+        # Only when the count changed: the endpoint infos cost more than the rest of a pass.
+        count = self.count_publishers(topic)
+        if count == self._publisher_counts.get(topic):
+            return
+        self._publisher_counts[topic] = count
         qos = self._subscribed[topic].qos_profile
         weaker = [
             p for p in self.get_publishers_info_by_topic(topic)
@@ -214,6 +221,7 @@ class RecorderNode(Node):
             def callback(data: bytes, conn: Any = conn) -> None:
                 self._write(conn, data, self._log_time_ns())
         self._subscribed[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self._publisher_counts[topic] = len(publishers)
         self.get_logger().info(
             f"recording {topic} [{msgtype}] ({qos.reliability.name.lower()}, "
             f"{qos.durability.name.lower()})"
