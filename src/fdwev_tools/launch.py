@@ -423,7 +423,8 @@ class GraphRun:
         self.supervisor = Supervisor(self.log_dir, self.domain_id, ros_arguments)
         # The launcher's node needs no sim time (it reads the run status). Composed, the process
         # has one time source, the launcher's (one /clock subscription, not one per node): the
-        # nodes on sim time get use_sim_time false and their clocks follow it.
+        # nodes the run's parameters put on sim time get use_sim_time false and their clocks
+        # follow it.
         on_wall_time = [Parameter("use_sim_time", value=False)]
         self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
         self._time_source = TimeSource(node=self.node)  # on wall time: nothing subscribed yet
@@ -444,7 +445,8 @@ class GraphRun:
                     import rclpy.logging
 
                     rclpy.logging.set_logger_level(spec.name, rclpy.logging.LoggingSeverity.WARN)
-                on_sim_time = spec.name in contract.SIM_TIME_NODES
+                section = node_section(spec.name, self.namespace)
+                on_sim_time = bool(_node_values(params, section, []).get("use_sim_time", False))
                 node = _load_node_class(spec)(
                     context=self.context, parameter_overrides=on_wall_time if on_sim_time else []
                 )
