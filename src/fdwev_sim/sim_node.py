@@ -28,7 +28,11 @@ Modes (``mode`` parameter):
   depend on timing. Stepping starts once every node of ``start_nodes`` (in the sim's namespace)
   subscribes to ``vehicle/odom`` and is matched: a name, not a count, so an outside listener
   (``ros2 topic echo vehicle/odom``) neither starts the run early nor holds it back (a listed
-  reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait).
+  reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait). The
+  node ``start_status_reader`` (the launcher's run watcher) is waited for the same way on
+  ``/diagnostics``, so whoever judges the run sees its statuses from the first step on when
+  discovery matches it late (within the same grace). While a gate waits, the sim warns every
+  ``START_WAIT_REPORT_S`` naming the nodes it still misses.
 * ``realtime``: one control period per period of wall clock, with the newest valid command;
   a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
 
@@ -55,6 +59,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 from typing import Any
 
@@ -92,9 +97,12 @@ NODE_NAME = contract.SIM_NODE
 MODES = ("lockstep", "realtime")
 #: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
 LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
-#: Wall time after which a listed odometry reader that is still unmatched (an outside one with an
-#: incompatible QoS) no longer holds the start back, once every start node is in [s].
+#: Wall time after which a listed reader of a start gate's topic that is still unmatched (an
+#: outside one with an incompatible QoS) no longer holds the start back, once every named node
+#: is in [s].
 START_MATCH_GRACE_S = 2.0
+#: While the start gates wait, the sim names what it misses this often (wall time) [s].
+START_WAIT_REPORT_S = 10.0
 
 _LEVELS = {
     RunState.WAITING: DiagnosticStatus.OK,
@@ -130,6 +138,9 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
         ParamSpec("start_nodes", [contract.PREVIEW_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE],
                   "start stepping once these nodes (in the sim's namespace) subscribe to vehicle/odom",
                   read_only=True, check=_start_nodes_problem),
+        ParamSpec("start_status_reader", "", "start stepping once this node (in the sim's "
+                  "namespace; the launcher's run watcher) also reads /diagnostics ('': none)",
+                  read_only=True, check=_start_status_reader_problem),
         ParamSpec("diagnostics_period_s", 0.1, "period of the /diagnostics run status (wall clock; "
                   "whoever follows the run sees its progress at this rate, and a lockstep run of a "
                   "few seconds of sim time may take less than a second)",
@@ -145,9 +156,20 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
     return specs
 
 
+def _is_node_name(name: Any) -> bool:
+    """A ROS node name without a namespace (letters, digits, underscores; not a digit first)."""
+    return isinstance(name, str) and bool(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name))
+
+
 def _start_nodes_problem(value: Any) -> str | None:
-    if not value or not all(isinstance(n, str) and n and "/" not in n for n in value):
+    if not value or not all(_is_node_name(n) for n in value):
         return f"start_nodes needs at least one node name without a namespace, got {value!r}"
+    return None
+
+
+def _start_status_reader_problem(value: Any) -> str | None:
+    if value and not _is_node_name(value):
+        return f"start_status_reader needs a node name without a namespace ('' for none), got {value!r}"
     return None
 
 
@@ -246,7 +268,13 @@ class SimNode(Node):
         ]))
 
         self._started = False
-        self._start_nodes_seen_at: float | None = None
+        self._start_wait_reported_at = time.monotonic()
+        self._start_gates: dict[str, tuple[Any, tuple[str, ...]]] = {
+            "start_nodes": (self._odom_pub, tuple(p["start_nodes"])),
+            "start_status_reader": (self._diag_pub, tuple(filter(None, [p["start_status_reader"]]))),
+        }
+        # When each start gate first saw all its named readers (None: not yet).
+        self._start_gates_seen_at: dict[str, float | None] = dict.fromkeys(self._start_gates)
         self._got_first_command = False
         self._step_wall = 0.0  # when the current step was first published
         self._publish_wall = 0.0  # when it was last (re-)published
@@ -270,7 +298,13 @@ class SimNode(Node):
             f"scenario '{scenario.name}' ({scenario.source}), mode {self._mode}, control period "
             f"{config.control_period_s} s, plant '{plant_name}' integrating at "
             f"{1.0 / plant.integration_step_s:g} Hz, sensing delay {self._runner.sensors.delay_s} s; "
-            f"waiting for {', '.join(p['start_nodes'])} on {self._odom_pub.topic_name}"
+            f"waiting for {self._start_gate_description()}"
+        )
+
+    def _start_gate_description(self) -> str:
+        return "; ".join(
+            f"{', '.join(names)} on {publisher.topic_name}"
+            for publisher, names in self._start_gates.values() if names
         )
 
     # -- stepping ---------------------------------------------------------------------------------
@@ -280,6 +314,9 @@ class SimNode(Node):
             if self._start_nodes_ready(now):
                 self._started = True
                 self._publish_step(now)
+            elif now - self._start_wait_reported_at > START_WAIT_REPORT_S:
+                self._start_wait_reported_at = now
+                self.get_logger().warning(f"still waiting to start: {self._start_gate_missing()}")
             return
         if self._runner.run_state.finished:
             return
@@ -310,23 +347,42 @@ class SimNode(Node):
         if now - self._publish_wall > self._params["resend_period_s"]:
             self._publish_step(now, resend=True)
 
+    def _start_gate_missing(self) -> str:
+        """The named readers that no start gate's topic has yet, e.g. ``tracker on /vehicle/odom``."""
+        missing = []
+        for publisher, names in self._start_gates.values():
+            present = {r.node_name for r in self.get_subscriptions_info_by_topic(publisher.topic_name)
+                       if r.node_namespace == self.get_namespace()}
+            absent = [n for n in names if n not in present]
+            if absent:
+                missing.append(f"{', '.join(absent)} on {publisher.topic_name}")
+        return "; ".join(missing) or "every named reader is there; waiting for discovery to match them"
+
     def _start_nodes_ready(self, now: float) -> bool:
-        """Every start node reads odometry and every listed reader is matched (module docstring).
+        """Every start gate (``start_nodes`` on odometry, ``start_status_reader`` on
+        /diagnostics) has its named readers, and they are matched (module docstring)."""
+        return all(self._gate_ready(gate, now) for gate in self._start_gates)
+
+    def _gate_ready(self, gate: str, now: float) -> bool:
+        """The gate's named readers subscribe and every listed reader is matched.
 
         Graph entries and matched readers both: a reader known to discovery may not be matched
         yet, and would miss the first sample; the matched count alone counts outside readers."""
-        readers = self.get_subscriptions_info_by_topic(self._odom_pub.topic_name)
-        ours = [r for r in readers if r.node_namespace == self.get_namespace()
-                and r.node_name in self._params["start_nodes"]]
-        if {r.node_name for r in ours} != set(self._params["start_nodes"]):
-            self._start_nodes_seen_at = None
+        publisher, names = self._start_gates[gate]
+        if not names:
+            return True
+        readers = self.get_subscriptions_info_by_topic(publisher.topic_name)
+        ours = [r for r in readers if r.node_namespace == self.get_namespace() and r.node_name in names]
+        if {r.node_name for r in ours} != set(names):
+            self._start_gates_seen_at[gate] = None
             return False
-        if self._start_nodes_seen_at is None:
-            self._start_nodes_seen_at = now
-        matched = self._odom_pub.get_subscription_count()
+        seen_at = self._start_gates_seen_at[gate]
+        if seen_at is None:
+            seen_at = self._start_gates_seen_at[gate] = now
+        matched = publisher.get_subscription_count()
         if matched >= len(readers):
             return True
-        return now - self._start_nodes_seen_at > START_MATCH_GRACE_S and matched >= len(ours)
+        return now - seen_at > START_MATCH_GRACE_S and matched >= len(ours)
 
     def _on_wheel_command(self, msg: WheelCommand) -> None:
         if not self._started or self._runner.run_state.finished:
