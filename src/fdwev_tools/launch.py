@@ -394,7 +394,6 @@ class GraphRun:
         starts."""
         from rclpy.node import Node
         from rclpy.parameter import Parameter
-        from rclpy.time_source import TimeSource
 
         from fdwev_node.runtime import make_executor
 
@@ -423,14 +422,9 @@ class GraphRun:
         self.log_dir = out_dir / f"{self.name}.logs"
         self.log_dir.mkdir(exist_ok=True)
         self.supervisor = Supervisor(self.log_dir, self.domain_id, ros_arguments)
-        # The launcher's node needs no sim time (it reads the run status). Composed, the process
-        # has one time source, the launcher's (one /clock subscription, not one per node): the
-        # nodes the run's parameters put on sim time get use_sim_time false and their clocks
-        # follow it.
+        # The launcher's node needs no sim time (it reads the run status): no /clock callback.
         on_wall_time = [Parameter("use_sim_time", value=False)]
         self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
-        self._time_source = TimeSource(node=self.node)  # on wall time: nothing subscribed yet
-        self._time_source.ros_time_is_active = single_process
         self.watcher = RunWatcher(self.node)
         self.executor.add_node(self.node)
         self._nodes: list[Any] = []
@@ -447,13 +441,7 @@ class GraphRun:
                     import rclpy.logging
 
                     rclpy.logging.set_logger_level(spec.name, rclpy.logging.LoggingSeverity.WARN)
-                section = node_section(spec.name, self.namespace)
-                on_sim_time = bool(_node_values(params, section, []).get("use_sim_time", False))
-                node = _load_node_class(spec)(
-                    context=self.context, parameter_overrides=on_wall_time if on_sim_time else []
-                )
-                if on_sim_time:
-                    self._time_source.attach_clock(node.get_clock())
+                node = _load_node_class(spec)(context=self.context)
                 self._nodes.append(node)
                 self.executor.add_node(node)
             else:
@@ -520,7 +508,9 @@ class GraphRun:
         if self.watcher.planning_failure is not None:
             message = f"the planner found no path: {self.watcher.planning_failure}"
             return RunResult(1, "planning_failed", message, elapsed, values)
-        if self.watcher.state == "waiting" and now > self._next_graph_check:
+        # Before the first step and during the run: a second publisher on a lockstep topic (another
+        # graph found late by discovery, a tool publishing odometry) mixes into this run.
+        if self.watcher.state in ("waiting", "running") and now > self._next_graph_check:
             self._next_graph_check = now + GRAPH_CHECK_PERIOD_S
             if (second := self._second_publisher()) is not None:
                 return RunResult(2, "foreign_graph", self._foreign_message(second), elapsed, values)
