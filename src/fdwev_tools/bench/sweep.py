@@ -79,31 +79,43 @@ def main(argv: list[str] | None = None) -> int:
     n = len(spec.cases)
     print(f"{n} cases of {args.spec.name}; load average before: {os.getloadavg()[0]:.2f} "
           f"({os.cpu_count()} CPUs)")
-    rates: dict[str, list[float]] = {"sequential": [], "ray": []}
+    rates: dict[str, list[float]] = {"sequential": [], "ray": [], "ray_running": []}
+    startups: list[float] = []
     differences = 0
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
         for repeat in range(args.repeats):
             started = time.monotonic()
             sequential = sequential_through_launch(spec, Path(tmp) / f"{repeat}_sequential")
             rates["sequential"].append(60.0 * n / (time.monotonic() - started))
-            started = time.monotonic()
+            started, started_wall = time.monotonic(), time.time()
             rows = run_sweep(spec, Path(tmp) / f"{repeat}_ray", SweepOptions(num_cpus=args.num_cpus))
-            rates["ray"].append(60.0 * n / (time.monotonic() - started))
+            elapsed = time.monotonic() - started
+            rates["ray"].append(60.0 * n / elapsed)
+            # Ray's start (its local cluster and workers) comes once per sweep: from the sweep's
+            # start to the first case's domain claim.
+            startups.append(min(row["claimed_at_s"] for row in rows) - started_wall)
+            rates["ray_running"].append(60.0 * n / (elapsed - startups[-1]))
             for row in rows:
                 if comparable(row.get("metrics") or {}) != comparable(sequential[row["case_id"]]):
                     differences += 1
                     print(f"  {row['label']}: metrics differ between Ray and scripts/launch")
             print(f"  repeat {repeat + 1}: sequential {rates['sequential'][-1]:.2f} cases/min, "
-                  f"Ray ({args.num_cpus} CPUs) {rates['ray'][-1]:.2f} cases/min", flush=True)
+                  f"Ray ({args.num_cpus} CPUs) {rates['ray'][-1]:.2f} cases/min "
+                  f"({startups[-1]:.1f} s of it Ray's start)", flush=True)
     speedups = [r / s for r, s in zip(rates["ray"], rates["sequential"], strict=True)]
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     print(f"\n| run | cases/min, median (range over {args.repeats} repeats) |\n|---|---|")
     print(f"| one after another through scripts/launch | {_spread(rates['sequential'])} |")
     print(f"| sweep on local Ray, {args.num_cpus} CPUs | {_spread(rates['ray'])} |")
+    print(f"| the same once Ray has started (its start: {_spread(startups)} s once per sweep) "
+          f"| {_spread(rates['ray_running'])} |")
     met = "met" if statistics.median(speedups) >= TARGET_SPEEDUP else "MISSED"
     print(f"\nspeed-up Ray / sequential: {_spread(speedups)}x, target >= {TARGET_SPEEDUP}x: {met}")
+    running = [r / s for r, s in zip(rates["ray_running"], rates["sequential"], strict=True)]
+    print(f"speed-up once Ray has started (a long sweep, where its start is amortised): {_spread(running)}x")
     print(f"per-case metrics identical (wall-clock fields aside): {'yes' if not differences else 'NO'}")
-    print(f"Ray on this node: {60.0 * statistics.median(rates['ray']):.0f} cases/hour")
+    print(f"Ray on this node: {60.0 * statistics.median(rates['ray']):.0f} cases/hour with its start, "
+          f"{60.0 * statistics.median(rates['ray_running']):.0f} once started")
     return 1 if differences else 0
 
 
