@@ -34,8 +34,10 @@ def test_a_case_counts_once_however_often_it_is_listed(tmp_path: Path) -> None:
 
 def test_worst_cases_are_those_not_at_the_goal_then_the_largest_deviation() -> None:
     rows = [_row("ok_small", deviation=0.1), _row("hung", "hung", None), _row("ok_large", deviation=0.5),
-            _row("collided", "collision", 0.05)]
+            _row("collided", "collision", 0.05), _row("refused", "planning_failed", None)]
     assert [r["case_id"] for r in worst_rows(rows, 3)] == ["hung", "collided", "ok_large"]
+    # A case the planner refused has no run to look at: it ranks after every case that ran.
+    assert worst_rows(rows, None)[-1]["case_id"] == "refused"
 
 
 @pytest.mark.ros  # checking the spec's controller reads the tracker's declarations (rclpy)

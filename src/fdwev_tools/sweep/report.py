@@ -20,7 +20,7 @@ import numpy as np
 from fdwev_common.scenario import Scenario, load_scenario
 from fdwev_tools.demo import PAPER_MAX_DEVIATION_M
 from fdwev_tools.sweep.case import source_commit
-from fdwev_tools.sweep.runner import GOAL, figure_path, max_deviation, worst_rows
+from fdwev_tools.sweep.runner import GOAL, PLANNING_FAILED, figure_path, max_deviation, worst_rows
 from fdwev_tools.sweep.spec import SweepSpec
 
 HEATMAP_FILE = "heatmaps.png"
@@ -32,8 +32,6 @@ MISMATCH_SCENARIO = "park"
 MISMATCH_PLANT = "mismatch"
 #: The steering mode the targets are judged in; the others are reported beside it.
 TARGET_STEERING_MODE = "front"
-#: A case the planner refused: no controller ran.
-PLANNING_FAILED = "planning_failed"
 #: Worst cases listed in the report.
 WORST_CASES = 8
 TRACKING_CONTROLLERS = ("cc", "mpc")
@@ -337,8 +335,12 @@ def report_markdown(
             f"| {paper_bound_m(r) or '-'} | {'yes' if passes(r) else '**no**'} | {m.get('collisions', '-')} "
             f"| {_fmt(m.get('min_clearance_m'), 2)} | {_fmt(m.get('time_to_goal_s'), 1)} |"
         )
+    refused = [r for r in rows if r["status"] == PLANNING_FAILED]
     lines += ["", "## Worst cases", ""]
-    for r in worst_rows(rows, WORST_CASES):
+    if refused:
+        lines += [f"The planner refused {len(refused)} case(s) (no controller ran): "
+                  f"{', '.join(sorted({_stem(r) for r in refused}))}. The worst of the cases that ran:", ""]
+    for r in worst_rows([r for r in rows if r["status"] != PLANNING_FAILED], WORST_CASES):
         figure = figure_path(out, r["case_id"])
         bag = f"bag `{r['bag']}` in the sweep's output" if r.get("bag") and (out / r["bag"]).exists() \
             else "bag removed (not among the kept worst cases)"

@@ -28,6 +28,8 @@ from fdwev_tools.sweep.spec import SweepCase, SweepSpec
 RESULTS_FILE = "results.jsonl"
 #: Statuses of a case that reached its goal.
 GOAL = "goal_reached"
+#: A case the planner refused: no controller ran.
+PLANNING_FAILED = "planning_failed"
 
 
 def results_path(out: Path) -> Path:
@@ -206,8 +208,10 @@ def max_deviation(row: dict[str, Any]) -> float:
 
 
 def worst_rows(rows: Iterable[dict[str, Any]], n: int | None) -> list[dict[str, Any]]:
-    """Rows by badness: not at the goal first, then by max lateral deviation."""
-    ranked = sorted(rows, key=lambda r: (r["status"] == GOAL, -max_deviation(r)))
+    """Rows by badness: not at the goal first, then by max lateral deviation; cases the planner
+    refused come last (no controller drove them: their bags hold no run)."""
+    ranked = sorted(rows, key=lambda r: (r["status"] == PLANNING_FAILED, r["status"] == GOAL,
+                                         -max_deviation(r)))
     return ranked if n is None else ranked[:n]
 
 
