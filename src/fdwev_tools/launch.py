@@ -67,7 +67,7 @@ DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
 FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1, "goal_reached_degraded": 4}
 #: Wall time the launcher listens for another graph in its domain before it starts its own, when
 #: another process on this host (or, beyond localhost discovery, on the network) may be in it [s].
-FOREIGN_GRAPH_DISCOVERY_S = 2.0
+FOREIGN_GRAPH_DISCOVERY_S = 4.0  # discovery of another process takes seconds on a loaded machine
 #: How often the launcher looks for a second publisher on its lockstep topics until the run starts [s].
 GRAPH_CHECK_PERIOD_S = 0.25
 #: The topics only this graph's nodes may publish: another publisher on one is another graph (or
@@ -508,9 +508,9 @@ class GraphRun:
         if self.watcher.planning_failure is not None:
             message = f"the planner found no path: {self.watcher.planning_failure}"
             return RunResult(1, "planning_failed", message, elapsed, values)
-        # Before the first step and during the run: a second publisher on a lockstep topic (another
-        # graph found late by discovery, a tool publishing odometry) mixes into this run.
-        if self.watcher.state in ("waiting", "running") and now > self._next_graph_check:
+        # Before the first step: a second publisher on a lockstep topic is another graph that
+        # discovery found late. Once running, a foreign message is bad input the nodes reject.
+        if self.watcher.state == "waiting" and now > self._next_graph_check:
             self._next_graph_check = now + GRAPH_CHECK_PERIOD_S
             if (second := self._second_publisher()) is not None:
                 return RunResult(2, "foreign_graph", self._foreign_message(second), elapsed, values)

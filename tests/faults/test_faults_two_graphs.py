@@ -40,7 +40,7 @@ def _foreign_sim(node_process, ros_graph):
 def _refusal(tmp_path: Path) -> str:
     """Why a composed run of the short scenario did not start: refused before its nodes start,
     or (discovery slower than the launcher listens, on a loaded machine) on the second publisher
-    of a lockstep topic during the run."""
+    of a lockstep topic before the first step."""
     try:
         result = composed_run(SHORT, tmp_path / "out")
     except ForeignGraphError as error:
@@ -78,7 +78,7 @@ def test_the_launcher_exits_2_naming_the_domain_and_the_other_node(
         capture_output=True, text=True, timeout=180,
     )
     # Refused before its nodes start, or (discovery slower than the launcher's listening on a
-    # loaded machine) on the second publisher of a lockstep topic during the run.
+    # loaded machine) on the second /clock publisher before the first step.
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert f"ROS domain {DOMAIN} already has another graph: node '/sim'" in proc.stdout + proc.stderr
 
