@@ -63,9 +63,11 @@ def test_non_finite_fields_are_named_by_the_planar_odometry() -> None:
 
 
 @pytest.mark.parametrize("data, reason", [
-    (b"", "not a plain-CDR"),
-    (b"\x00\x07\x00\x00" + bytes(40), "not a plain-CDR"),
-    (serialize_message(_odometry("odom", "base_link"))[:100], "truncated"),
+    (b"", "no plain CDR"),
+    (b"\x00\x07\x00\x00" + bytes(40), "encapsulation 0x0007 is no plain CDR"),
+    (b"\x00\x01\x00\x00" + bytes(6), "a 10-byte message is no nav_msgs/Odometry"),
+    (serialize_message(_odometry("odom", "base_link"))[:100], "too short for the nav_msgs/Odometry"),
+    (b"\x00\x01\x00\x00\xff\xff\xff\xff" + bytes(600), "no valid time"),
 ])
 def test_bytes_that_are_no_odometry_are_refused_with_a_reason(data: bytes, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):

@@ -56,7 +56,7 @@ from fdwev_control.allocation import (
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import diagnostic
-from fdwev_node.odometry import OdometrySample
+from fdwev_node.odometry import OdometrySample, decode_odometry
 from fdwev_node.parameters import (
     ParameterSet,
     ParamSpec,
@@ -104,6 +104,7 @@ class ChassisNode(Node):
         self._late_commands = 0
         self._rejected_commands = 0
         self._stale_steps = 0
+        self._rejected_odometry = 0  # undecodable odometry messages (a foreign publisher's)
         self._fallback_steps = 0
         self._diag_counts: tuple[int, ...] = (0, 0, 0)
         self._diag_limits: tuple[str, ...] = ()
@@ -176,7 +177,10 @@ class ChassisNode(Node):
         return _measurement_from(j.sample("odometry", stamp), j.sample("wheel_states", stamp))
 
     def _on_odometry(self, data: bytes) -> None:
-        msg = OdometrySample.from_cdr(data)
+        msg, _ = decode_odometry(self, data)
+        if msg is None:
+            self._rejected_odometry += 1  # dropped: the step's own sample comes with the re-send
+            return
         stamp = msg.stamp_ns
         self._newest_odometry_ns = max(self._newest_odometry_ns, stamp)
         arrival = self._join.offer("odometry", stamp, msg)
@@ -246,7 +250,7 @@ class ChassisNode(Node):
         limits = output.active_limits
         previous, self._diag_limits = self._diag_limits, limits
         record = self._allocator.fallback_record()
-        counts = (record.episodes, self._rejected_commands, self._late_commands)
+        counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry)
         counts_changed, self._diag_counts = counts != self._diag_counts, counts
         if counts_changed:
             due = True
@@ -284,6 +288,7 @@ class ChassisNode(Node):
             "fallback_deceleration_mps2": f"{self._allocator.fallback_deceleration_mps2:.3f}",
             "rejected_commands": str(self._rejected_commands),
             "stale_steps": str(self._stale_steps),
+            "rejected_odometry": str(self._rejected_odometry),
             "late_commands": str(self._late_commands),
         }
         self._diag_pub.publish(

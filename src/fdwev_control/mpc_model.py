@@ -701,16 +701,18 @@ def predict_state_over_delay(
         rear = np.empty(0)
     else:
         a, b = bicycle.error_dynamics_both_axles(vx)
-        rear = np.asarray(rear_angles_rad, dtype=float)
+        rear = np.ascontiguousarray(rear_angles_rad, dtype=float)
     # x(N) = Ad^N x(0) + sum_n Ad^n Bd u_(N-1-n): the powers applied to [Bd, x(0)], then one
     # contraction with the inputs in reverse order (numpy's, as before: its summation order).
     width = b.shape[1]
     powers = np.empty((steps + 1, 4, width + 1))
     inputs = np.empty((steps, width))
     _delay_powers_and_inputs(
-        a, b, substep, np.asarray(state, dtype=float), np.asarray(steer_change_times_s, dtype=float),
-        np.asarray(steer_angles_rad, dtype=float), rear, path.s, path.curvature, float(arc_length_m),
-        max(float(vx_mps), 0.0), powers, inputs,
+        # Contiguous: a strided column would compile the kernel again for another array layout.
+        a, b, substep, np.ascontiguousarray(state, dtype=float),
+        np.ascontiguousarray(steer_change_times_s, dtype=float),
+        np.ascontiguousarray(steer_angles_rad, dtype=float), rear, path.s, path.curvature,
+        float(arc_length_m), max(float(vx_mps), 0.0), powers, inputs,
     )
     x = powers[steps, :, width] + np.einsum("nij,nj->i", powers[:steps, :, :width], inputs)
     return x, float(arc_length_m + max(vx_mps, 0.0) * duration_s)

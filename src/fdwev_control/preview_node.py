@@ -34,7 +34,7 @@ from fdwev_control.tracking import PreviewInfo
 from fdwev_msgs_py.conversions import ns_to_stamp, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import InputFaultReporter
-from fdwev_node.odometry import OdometrySample, planar_odometry
+from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
 
@@ -102,7 +102,10 @@ class PreviewNode(Node):
         self._hint = None
 
     def _on_odometry(self, data: bytes) -> None:
-        msg = OdometrySample.from_cdr(data)
+        msg, reason = decode_odometry(self, data)
+        if msg is None:
+            self._faults.report(self.get_clock().now().to_msg(), reason)
+            return
         stamp = msg.stamp_ns
         arrival = self._join.offer("odometry", stamp, msg)
         if arrival is Arrival.REPEATED:

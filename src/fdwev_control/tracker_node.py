@@ -84,7 +84,7 @@ from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, 
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import InputFaultReporter, diagnostic
-from fdwev_node.odometry import OdometrySample, planar_odometry
+from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import (
     ParameterSet,
     ParamSpec,
@@ -403,7 +403,11 @@ class TrackerNode(Node):
         self._path, self._path_stamp_ns, self._path_error = path, stamp_to_ns(msg.header.stamp), ""
 
     def _on_odometry(self, data: bytes) -> None:
-        msg = OdometrySample.from_cdr(data)
+        msg, reason = decode_odometry(self, data)
+        if msg is None:
+            values = {"controller": self._controller_name}
+            self._faults.report(self.get_clock().now().to_msg(), reason, values)
+            return
         stamp = msg.stamp_ns
         if self._join.offer("odometry", stamp, msg) is Arrival.REPEATED:
             # Only odometry: the preview node answers the same re-sent step too.

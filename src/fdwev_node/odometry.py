@@ -48,9 +48,12 @@ class OdometrySample:
         """Decode the serialised message (as a raw subscription gets it): the header stamp, the
         two frame-id strings (their lengths place what follows), then the pose, its covariance
         (36 doubles, skipped) and the twist. ValueError for bytes that are no Odometry."""
-        kind = data[:2]
-        if kind not in (_CDR_LE, _CDR_BE) or len(data) < _ENCAPSULATION_BYTES + 16:
-            raise ValueError(f"not a plain-CDR nav_msgs/Odometry ({len(data)} bytes, header {kind!r})")
+        kind = bytes(data[:2])
+        if kind not in (_CDR_LE, _CDR_BE):
+            raise ValueError(f"encapsulation 0x{kind.hex()} is no plain CDR (only plain little- or "
+                             "big-endian CDR is read)")
+        if len(data) < _ENCAPSULATION_BYTES + 16:
+            raise ValueError(f"a {len(data)}-byte message is no nav_msgs/Odometry")
         order = "<" if kind == _CDR_LE else ">"
         body = memoryview(data)[_ENCAPSULATION_BYTES:]
         try:
@@ -63,8 +66,11 @@ class OdometrySample:
             x, y, _z, qx, qy, qz, qw = struct.unpack_from(order + "7d", body, offset)
             offset += (7 + 36) * 8  # pose.pose, pose.covariance
             vx, vy, _vz, _wx, _wy, wz = struct.unpack_from(order + "6d", body, offset)
-        except struct.error as exc:
-            raise ValueError(f"truncated nav_msgs/Odometry ({len(data)} bytes): {exc}") from None
+        except struct.error:
+            raise ValueError(f"a {len(data)}-byte message is too short for the nav_msgs/Odometry its "
+                             "string lengths describe") from None
+        if sec < 0 or nanosec >= 1_000_000_000:
+            raise ValueError(f"odometry stamp {sec} s {nanosec} ns is no valid time")
         return cls(sec * 1_000_000_000 + nanosec, x, y, (qx, qy, qz, qw), vx, vy, wz)
 
 
@@ -106,3 +112,15 @@ def planar_odometry(odom: OdometrySample) -> PlanarOdometry:
         raise ValueError("odometry has non-finite " + ", ".join(bad))
     return PlanarOdometry(Pose2D(odom.x_m, odom.y_m, _yaw(qx, qy, qz, qw)), odom.vx_mps, odom.vy_mps,
                           odom.yaw_rate_radps)
+
+
+def decode_odometry(node: Any, data: bytes) -> tuple[OdometrySample | None, str]:
+    """A raw odometry subscription's bytes as a sample, or (None, why) for bytes that are no
+    plain-CDR nav_msgs/Odometry (a foreign publisher's; logged at most once a second). The caller
+    counts it as bad input and drops it: one such message never stops a node."""
+    try:
+        return OdometrySample.from_cdr(data), ""
+    except ValueError as exc:
+        reason = f"undecodable odometry: {exc}"
+        node.get_logger().error(reason, throttle_duration_sec=1.0)
+        return None, reason

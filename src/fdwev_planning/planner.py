@@ -361,7 +361,9 @@ def plan_path(
                                  config.corridor_qp, start_yaw_rad=start_yaw_rad)
 
         optimized = optimize(start.yaw_rad)
-        if optimized.path is not None and abs(optimized.path.yaw[0] - geometry[2][0]) > 1e-6:
+        turned = optimized.path is not None and abs(
+            math.remainder(optimized.path.yaw[0] - geometry[2][0], 2.0 * math.pi)) > 1e-6
+        if turned:
             # Turning onto the car's heading at once can ask for a bend the car may take only far
             # slower than it drives: then the paper's start heading, if that plan is much quicker.
             unaligned = optimize(None)

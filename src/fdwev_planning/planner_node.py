@@ -61,7 +61,7 @@ from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_msgs_py.conversions import trajectory_to_msg
 from fdwev_node import topics
 from fdwev_node.diagnostics import diagnostic
-from fdwev_node.odometry import OdometrySample, planar_odometry, quaternion_yaw
+from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry, quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
 from fdwev_planning import path_optimizer
@@ -157,7 +157,10 @@ class PlannerNode(Node):
         return None
 
     def _on_odometry(self, data: bytes) -> None:
-        self._odometry = OdometrySample.from_cdr(data)  # only kept: checked when a replan needs it
+        sample, _ = decode_odometry(self, data)
+        if sample is None:
+            return  # the last good sample stays the car's pose
+        self._odometry = sample  # only kept: checked when a replan needs it
         if self._pending_replan is not None:
             self._replan_pending()
 

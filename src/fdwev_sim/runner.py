@@ -63,7 +63,7 @@ class RunState(str, Enum):
 #: watchdog answered; the tracker's: rejected trajectories.
 FAULT_COUNTERS: dict[str, tuple[str, ...]] = {
     contract.SIM_RUN_STATUS: ("command_timeouts", "rejected_commands"),
-    contract.CHASSIS_STATUS: ("fallback_episodes", "rejected_commands", "stale_steps"),
+    contract.CHASSIS_STATUS: ("fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry"),
     contract.TRACKER_STATUS: ("rejected_trajectories",),
 }
 #: The short names of the statuses in :func:`fault_counts`' keys.

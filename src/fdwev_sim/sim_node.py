@@ -142,8 +142,7 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
                   "namespace; the launcher's run watcher) also reads /diagnostics ('': none)",
                   read_only=True, check=_start_status_reader_problem),
         ParamSpec("diagnostics_period_s", 0.1, "period of the /diagnostics run status (wall clock; "
-                  "whoever follows the run sees its progress at this rate, and a lockstep run of a "
-                  "few seconds of sim time may take less than a second)",
+                  "whoever follows the run sees its progress at this rate)",
                   0.01, 60.0, read_only=True, unit="s"),
         ParamSpec("covariance_floor_std", 1e-3, "standard deviation reported in the covariances where "
                   "no noise is simulated", 1e-9, 10.0, read_only=True),

@@ -34,11 +34,14 @@ def warm_trackers() -> list[str]:
     vehicle = load_vehicle_params()
     x = np.linspace(0.0, 50.0, 101)
     path = ReferencePath(x, np.zeros_like(x), speed=np.full(x.size, WARMUP_SPEED_MPS))
-    free_rear = MpcTracker(vehicle, MpcConfig(rear_steering="free"))
+    # The delays as the tracker node fills them from the vehicle file: the delay prediction runs.
+    delays = {"sensing_delay_s": vehicle.sensing.delay_s,
+              "actuator_delay_s": vehicle.steering_actuator.time_constant_s}
+    free_rear = MpcTracker(vehicle, MpcConfig(rear_steering="free", **delays))
     free_rear.set_steering(AxleSteering("four_wheel", -1.0, 0.5))
     variants: dict[str, PathTracker] = {
         "cc": CcTracker(vehicle),
-        "mpc": MpcTracker(vehicle),
+        "mpc": MpcTracker(vehicle, MpcConfig(**delays)),
         "mpc (free rear steering)": free_rear,
     }
     for tracker in variants.values():

@@ -5,6 +5,7 @@ the run goes on to its goal without contact."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -69,10 +70,11 @@ def _params(topic: contract.Topic) -> Any:
     return pytest.param(topic, id=topic.name.replace("/", "."), marks=marks)
 
 
-@pytest.mark.parametrize("topic", [_params(t) for t in INPUT_TOPICS])
-def test_one_foreign_nan_message_on_an_input_topic_leaves_the_run_safe(
-    topic: contract.Topic, tmp_path: Path
-) -> None:
+def _run_with_one_message(
+    tmp_path: Path, topic: contract.Topic, message: Callable[[int], Any]
+) -> tuple[Any, GraphRun]:
+    """A lockstep run of the short scenario that gets ``message(stamp_ns)`` once on ``topic``,
+    from a node outside the graph, at BAD_AT_SIM_S: its result and the run."""
     run = GraphRun(SHORT, "cc", 30.0, tmp_path, single_process=True, record=False, quiet=True,
                    wall_timeout_s=WALL_TIMEOUT_S)
     publisher = None  # from the start on: a publisher on a lockstep topic before it is another graph
@@ -85,13 +87,38 @@ def test_one_foreign_nan_message_on_an_input_topic_leaves_the_run_safe(
                 publisher = topics.publisher(run.node, topic)
             matched = publisher is not None and publisher.get_subscription_count() >= len(_readers(topic))
             if not sent and matched and float(values.get("sim_time_s", "0")) >= BAD_AT_SIM_S:
-                stamp_ns = round(float(values["sim_time_s"]) * 1e9)
-                publisher.publish(nan_message(topics.message_class(topic.type), stamp_ns))
+                publisher.publish(message(round(float(values["sim_time_s"]) * 1e9)))
                 sent = True
     finally:
         run.stop(finished=result is not None)
     assert sent
+    return result, run
+
+
+@pytest.mark.parametrize("topic", [_params(t) for t in INPUT_TOPICS])
+def test_one_foreign_nan_message_on_an_input_topic_leaves_the_run_safe(
+    topic: contract.Topic, tmp_path: Path
+) -> None:
+    result, _ = _run_with_one_message(
+        tmp_path, topic, lambda stamp_ns: nan_message(topics.message_class(topic.type), stamp_ns)
+    )
     # Safe: at the goal, without contact; a node that counted the refused message makes the
     # outcome goal_reached_degraded (exit 4), which is as safe.
     assert result.state in ("goal_reached", "goal_reached_degraded"), result.message
+    assert result.values["contacts"] == "0"
+
+
+@pytest.mark.parametrize("garbage", [b"\x00\x07\x00\x00" + bytes(64), b"\x00\x01\x00\x00" + bytes(6),
+                                     b"\x00\x01\x00\x00\xff\xff\xff\xff" + bytes(600)],
+                         ids=["xcdr2", "truncated", "negative_stamp"])
+def test_undecodable_odometry_bytes_are_dropped_and_counted_never_stopping_a_node(
+    garbage: bytes, tmp_path: Path
+) -> None:
+    """Bytes on vehicle/odom that are no plain-CDR Odometry (another encoding, cut short, a stamp
+    before 1970) reach the raw readers' decoder: each reader drops and counts them, and the run
+    goes on to its goal, the chassis' count making it goal_reached_degraded."""
+    # rclpy publishes bytes as the serialised message.
+    result, run = _run_with_one_message(tmp_path, contract.ODOM, lambda _stamp_ns: garbage)
+    assert result.state == "goal_reached_degraded", result.message
+    assert run.watcher.faults.get("chassis.rejected_odometry") == 1, run.watcher.faults
     assert result.values["contacts"] == "0"
