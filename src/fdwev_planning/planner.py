@@ -349,9 +349,13 @@ def plan_path(
     arc_length = smoothed.arc_length_m
     t_optimizer = time.perf_counter()
     optimizer_result, max_offset = "off", math.nan
+
     def profile(arc: np.ndarray, curvature: np.ndarray) -> SpeedProfile:
         return plan_speed_profile(arc, curvature, set_speed_mps, initial_speed_mps, road_adhesion_mu,
                                   vehicle.wheelbase_m, r_min, config.speed)
+
+    def driving_time_s(p: ReferencePath) -> float:
+        return planned_time_s(p.s, profile(p.s, p.curvature).speed_mps)
 
     if config.smoothing.optimizer != "none":
         requirement = clearance_requirement(obstacles, bounds_m, vehicle, config)
@@ -367,13 +371,10 @@ def plan_path(
             # Turning onto the car's heading at once can ask for a bend the car may take only far
             # slower than it drives: then the paper's start heading, if that plan is much quicker.
             unaligned = optimize(None)
-            if unaligned.path is not None:
-                aligned_s = planned_time_s(optimized.path.s, profile(optimized.path.s,
-                                                                     optimized.path.curvature).speed_mps)
-                unaligned_s = planned_time_s(unaligned.path.s, profile(unaligned.path.s,
-                                                                       unaligned.path.curvature).speed_mps)
-                if aligned_s > (1.0 + config.corridor_qp.start_alignment_max_time_increase) * unaligned_s:
-                    optimized = unaligned
+            slower = 1.0 + config.corridor_qp.start_alignment_max_time_increase
+            if unaligned.path is not None and driving_time_s(optimized.path) > slower * driving_time_s(
+                    unaligned.path):
+                optimized = unaligned
         max_offset = optimized.max_offset_m
         if optimized.path is None:
             optimizer_result = f"fallback to the paper's path: {optimized.reason}"
