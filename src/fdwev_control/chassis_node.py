@@ -15,7 +15,10 @@ refused with the reason.
 
 Lockstep (docs/ARCHITECTURE.md, step 4): each SteeringCommand is answered by one WheelCommand of
 the same stamp, computed by :class:`fdwev_control.allocation.ChassisAllocator` from the odometry
-and wheel states of that stamp (whichever of the three arrives last triggers it). A repeated
+and wheel states of that stamp (whichever of the three arrives last triggers it). All three are
+subscribed raw and decoded here (:mod:`fdwev_node.cdr`, :mod:`fdwev_node.odometry`); bytes that
+are no such message are dropped and counted (``rejected_commands``, ``rejected_odometry``,
+``rejected_wheel_states``). A repeated
 stamp is answered by republishing the last WheelCommand, never by recomputing; an older one is
 dropped (one :class:`fdwev_common.lockstep_join.LockstepJoin` over the three inputs).
 
@@ -55,6 +58,7 @@ from fdwev_control.allocation import (
 )
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
 from fdwev_node import topics
+from fdwev_node.cdr import CdrDecoder, decode_or_report
 from fdwev_node.diagnostics import diagnostic
 from fdwev_node.odometry import OdometrySample, decode_odometry
 from fdwev_node.parameters import (
@@ -71,6 +75,8 @@ NODE_NAME = contract.CHASSIS_NODE
 #: While a limit keeps binding, the diagnostic is repeated at most this often (sim time) [s].
 DIAGNOSTIC_REPEAT_S = 1.0
 _NS = 1_000_000_000
+_STEERING_COMMAND = CdrDecoder(SteeringCommand)
+_WHEEL_STATES = CdrDecoder(WheelStates)
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -93,9 +99,10 @@ class ChassisNode(Node):
         self._wheel_pub = topics.publisher(self, contract.WHEEL_CMD)
         self._mode_pub = topics.publisher(self, contract.STEERING_MODE)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
-        topics.subscription(self, contract.STEERING_CMD, self._on_steering)
+        # Raw: the per-step inputs are decoded here (fdwev_node.cdr), not converted by rclpy.
+        topics.subscription(self, contract.STEERING_CMD, self._on_steering, raw=True)
         topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
-        topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states)
+        topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states, raw=True)
 
         self._join: LockstepJoin[WheelCommand] = LockstepJoin(("steering", "odometry", "wheel_states"))
         self._newest_steering_ns: int | None = None
@@ -105,6 +112,7 @@ class ChassisNode(Node):
         self._rejected_commands = 0
         self._stale_steps = 0
         self._rejected_odometry = 0  # undecodable odometry messages (a foreign publisher's)
+        self._rejected_wheel_states = 0  # undecodable wheel states (a foreign publisher's)
         self._fallback_steps = 0
         self._diag_counts: tuple[int, ...] = (0, 0, 0)
         self._diag_limits: tuple[str, ...] = ()
@@ -137,7 +145,11 @@ class ChassisNode(Node):
         self._mode_pub.publish(msg)
 
     # -- inputs -----------------------------------------------------------------------------------
-    def _on_steering(self, msg: SteeringCommand) -> None:
+    def _on_steering(self, data: bytes) -> None:
+        msg, _ = decode_or_report(self, _STEERING_COMMAND.decode, data, "steering command")
+        if msg is None:
+            self._rejected_commands += 1  # dropped unanswered: it names no step
+            return
         stamp = stamp_to_ns(msg.header.stamp)
         command = _command_from(msg)
         bad = invalid_fields(command)
@@ -190,7 +202,11 @@ class ChassisNode(Node):
         if arrival is Arrival.FRESH:
             self._on_sensor_sample(stamp)
 
-    def _on_wheel_states(self, msg: WheelStates) -> None:
+    def _on_wheel_states(self, data: bytes) -> None:
+        msg, _ = decode_or_report(self, _WHEEL_STATES.decode, data, "wheel states")
+        if msg is None:
+            self._rejected_wheel_states += 1  # dropped: the step's own sample comes with the re-send
+            return
         stamp = stamp_to_ns(msg.header.stamp)
         if self._join.offer("wheel_states", stamp, msg) is Arrival.FRESH:
             self._on_sensor_sample(stamp)
@@ -250,7 +266,8 @@ class ChassisNode(Node):
         limits = output.active_limits
         previous, self._diag_limits = self._diag_limits, limits
         record = self._allocator.fallback_record()
-        counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry)
+        counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry,
+                  self._rejected_wheel_states)
         counts_changed, self._diag_counts = counts != self._diag_counts, counts
         if counts_changed:
             due = True
@@ -289,6 +306,7 @@ class ChassisNode(Node):
             "rejected_commands": str(self._rejected_commands),
             "stale_steps": str(self._stale_steps),
             "rejected_odometry": str(self._rejected_odometry),
+            "rejected_wheel_states": str(self._rejected_wheel_states),
             "late_commands": str(self._late_commands),
         }
         self._diag_pub.publish(

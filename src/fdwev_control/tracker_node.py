@@ -83,6 +83,7 @@ from fdwev_control import cc_controller, mpc_controller
 from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
+from fdwev_node.cdr import CdrDecoder, decode_or_report
 from fdwev_node.diagnostics import InputFaultReporter, diagnostic
 from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import (
@@ -101,6 +102,7 @@ BUILD_CHECK_PERIOD_S = 0.02
 #: The interpreter's thread switch interval while a build runs (Python's default is 0.005 s) [s].
 BUILD_SWITCH_INTERVAL_S = 0.0005
 _NS = 1_000_000_000
+_PREVIEW_STATE = CdrDecoder(PreviewState)
 
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
@@ -213,7 +215,7 @@ class TrackerNode(Node):
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
         topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
-        topics.subscription(self, contract.PREVIEW, self._on_preview)
+        topics.subscription(self, contract.PREVIEW, self._on_preview, raw=True)  # decoded here
         topics.subscription(self, contract.STEERING_MODE, self._on_steering_mode)
         self._controller = build_controller(
             self._registry, self._controller_name, self._model, self._params.values
@@ -405,8 +407,7 @@ class TrackerNode(Node):
     def _on_odometry(self, data: bytes) -> None:
         msg, reason = decode_odometry(self, data)
         if msg is None:
-            values = {"controller": self._controller_name}
-            self._faults.report(self.get_clock().now().to_msg(), reason, values)
+            self._report_undecodable(reason)
             return
         stamp = msg.stamp_ns
         if self._join.offer("odometry", stamp, msg) is Arrival.REPEATED:
@@ -417,7 +418,15 @@ class TrackerNode(Node):
             return
         self._try_answer(stamp)
 
-    def _on_preview(self, msg: PreviewState) -> None:
+    def _report_undecodable(self, reason: str) -> None:
+        """An input fault for bytes that are no message of their topic (dropped, never raised)."""
+        self._faults.report(self.get_clock().now().to_msg(), reason, {"controller": self._controller_name})
+
+    def _on_preview(self, data: bytes) -> None:
+        msg, reason = decode_or_report(self, _PREVIEW_STATE.decode, data, "preview state")
+        if msg is None:
+            self._report_undecodable(reason)
+            return
         stamp = stamp_to_ns(msg.header.stamp)
         if self._join.offer("preview", stamp, msg) is Arrival.FRESH:
             self._try_answer(stamp)

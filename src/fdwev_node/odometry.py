@@ -16,10 +16,7 @@ from typing import Any
 from nav_msgs.msg import Odometry
 
 from fdwev_common.scenario import Pose2D
-
-#: CDR encapsulation identifiers (the first two bytes) of plain little- and big-endian CDR.
-_CDR_LE, _CDR_BE = b"\x00\x01", b"\x00\x00"
-_ENCAPSULATION_BYTES = 4
+from fdwev_node.cdr import cdr_body, decode_or_report
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,14 +45,9 @@ class OdometrySample:
         """Decode the serialised message (as a raw subscription gets it): the header stamp, the
         two frame-id strings (their lengths place what follows), then the pose, its covariance
         (36 doubles, skipped) and the twist. ValueError for bytes that are no Odometry."""
-        kind = bytes(data[:2])
-        if kind not in (_CDR_LE, _CDR_BE):
-            raise ValueError(f"encapsulation 0x{kind.hex()} is no plain CDR (only plain little- or "
-                             "big-endian CDR is read)")
-        if len(data) < _ENCAPSULATION_BYTES + 16:
+        order, body = cdr_body(data)
+        if len(body) < 16:
             raise ValueError(f"a {len(data)}-byte message is no nav_msgs/Odometry")
-        order = "<" if kind == _CDR_LE else ">"
-        body = memoryview(data)[_ENCAPSULATION_BYTES:]
         try:
             sec, nanosec, frame_len = struct.unpack_from(order + "iII", body, 0)
             offset = 12 + frame_len  # header.frame_id: length (with its NUL), bytes
@@ -116,11 +108,5 @@ def planar_odometry(odom: OdometrySample) -> PlanarOdometry:
 
 def decode_odometry(node: Any, data: bytes) -> tuple[OdometrySample | None, str]:
     """A raw odometry subscription's bytes as a sample, or (None, why) for bytes that are no
-    plain-CDR nav_msgs/Odometry (a foreign publisher's; logged at most once a second). The caller
-    counts it as bad input and drops it: one such message never stops a node."""
-    try:
-        return OdometrySample.from_cdr(data), ""
-    except ValueError as exc:
-        reason = f"undecodable odometry: {exc}"
-        node.get_logger().error(reason, throttle_duration_sec=1.0)
-        return None, reason
+    plain-CDR nav_msgs/Odometry (:func:`fdwev_node.cdr.decode_or_report`)."""
+    return decode_or_report(node, OdometrySample.from_cdr, data, "odometry")

@@ -63,7 +63,8 @@ class RunState(str, Enum):
 #: watchdog answered; the tracker's: rejected trajectories.
 FAULT_COUNTERS: dict[str, tuple[str, ...]] = {
     contract.SIM_RUN_STATUS: ("command_timeouts", "rejected_commands"),
-    contract.CHASSIS_STATUS: ("fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry"),
+    contract.CHASSIS_STATUS: ("fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry",
+                              "rejected_wheel_states"),
     contract.TRACKER_STATUS: ("rejected_trajectories",),
 }
 #: The short names of the statuses in :func:`fault_counts`' keys.
@@ -217,9 +218,13 @@ class SimulationRunner:
         if reason is None:
             self.held = WheelCommandValues(steer.copy(), torque.copy())
         else:
-            self.rejected_commands += 1
-            self.last_rejection = reason
+            self.reject_command(reason)
         return reason
+
+    def reject_command(self, reason: str) -> None:
+        """Count a wheel command refused before it was held (invalid values, undecodable bytes)."""
+        self.rejected_commands += 1
+        self.last_rejection = reason
 
     def advance_held(self, command_timed_out: bool = False) -> None:
         """Advance one period with the held command (realtime mode: the wall clock paces)."""

@@ -10,7 +10,9 @@ subscriber: a viewer, the recorder), ``vehicle/imu`` (sensor_msgs/Imu:
 yaw rate, body accelerations incl. gravity on z, as an accelerometer reports them),
 ``vehicle/wheel_states``
 (fdwev_msgs/WheelStates) and ``/diagnostics`` (status ``graph_contract.SIM_RUN_STATUS``).
-Subscribes ``chassis/wheel_cmd`` (fdwev_msgs/WheelCommand) and ``planning/active_goal``
+Subscribes ``chassis/wheel_cmd`` (fdwev_msgs/WheelCommand, raw: decoded by
+:class:`fdwev_node.cdr.CdrDecoder`; undecodable bytes are dropped and counted as
+``rejected_commands``) and ``planning/active_goal``
 (geometry_msgs/PoseStamped, latched: the goal of the planner's current plan): the run ends at that
 goal, the scenario's until a goal from outside (``planning/goal``) was planned for; the run status
 says which (``goal_source`` scenario|outside, ``goal_x_m``, ``goal_y_m``, ``goal_yaw_rad``).
@@ -84,6 +86,7 @@ from fdwev_msgs_py.conversions import (
     wheel_states_to_msg,
 )
 from fdwev_node import topics
+from fdwev_node.cdr import CdrDecoder, decode_or_report
 from fdwev_node.odometry import quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
@@ -94,6 +97,7 @@ from fdwev_sim.runner import NS_PER_S, CommandOutcome, RunState, SimConfig, Simu
 from fdwev_sim.sensing import SensorNoiseConfig
 
 NODE_NAME = contract.SIM_NODE
+_WHEEL_COMMAND = CdrDecoder(WheelCommand)
 MODES = ("lockstep", "realtime")
 #: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
 LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
@@ -257,7 +261,8 @@ class SimNode(Node):
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         self._tf_pub = topics.publisher(self, contract.TF)
         self._tf_static_pub = topics.publisher(self, contract.TF_STATIC)
-        topics.subscription(self, contract.WHEEL_CMD, self._on_wheel_command)
+        # Raw: decoded here (fdwev_node.cdr), not converted by rclpy.
+        topics.subscription(self, contract.WHEEL_CMD, self._on_wheel_command, raw=True)
         topics.subscription(self, contract.ACTIVE_GOAL, self._on_active_goal)
         c = vehicle.chassis
         wheel_z = c.wheel_radius_m - c.cg_height_m  # the wheel centres below the mass centre
@@ -383,8 +388,12 @@ class SimNode(Node):
             return True
         return now - seen_at > START_MATCH_GRACE_S and matched >= len(ours)
 
-    def _on_wheel_command(self, msg: WheelCommand) -> None:
+    def _on_wheel_command(self, data: bytes) -> None:
         if not self._started or self._runner.run_state.finished:
+            return
+        msg, reason = decode_or_report(self, _WHEEL_COMMAND.decode, data, "WheelCommand")
+        if msg is None:
+            self._runner.reject_command(reason)  # dropped: the step's re-send brings its answer again
             return
         steer, torque = wheel_command_arrays(msg)
         now = time.monotonic()

@@ -57,13 +57,15 @@ class RunMetrics:
     chassis_fallback_episodes: int = 0
     chassis_fallback_total_s: float = 0.0
     chassis_fallback_longest_s: float = 0.0
-    #: Steering commands the chassis rejected (non-finite, another steering mode).
+    #: Steering commands the chassis rejected (non-finite, another steering mode, undecodable).
     chassis_rejected_commands: int = 0
     #: Odometry messages the chassis could not decode (a foreign publisher's) and dropped.
     chassis_rejected_odometry: int = 0
+    #: Wheel states the chassis could not decode (a foreign publisher's) and dropped.
+    chassis_rejected_wheel_states: int = 0
     #: Steps the chassis' watchdog answered because the steering was stale.
     chassis_stale_steps: int = 0
-    #: Wheel commands the sim rejected (non-finite, beyond an actuator limit).
+    #: Wheel commands the sim rejected (non-finite, beyond an actuator limit, undecodable).
     sim_rejected_commands: int = 0
     #: Trajectories the tracker rejected (kept driving the last valid one).
     rejected_trajectories: int = 0
@@ -234,6 +236,7 @@ def compute_metrics(
         chassis_fallback_longest_s=float(chassis.get("fallback_longest_s", "0")),
         chassis_rejected_commands=run.faults.get("chassis.rejected_commands", 0),
         chassis_rejected_odometry=run.faults.get("chassis.rejected_odometry", 0),
+        chassis_rejected_wheel_states=run.faults.get("chassis.rejected_wheel_states", 0),
         chassis_stale_steps=run.faults.get("chassis.stale_steps", 0),
         sim_rejected_commands=run.faults.get("sim.rejected_commands", 0),
         rejected_trajectories=run.faults.get("tracker.rejected_trajectories", 0),

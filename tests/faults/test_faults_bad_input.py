@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fault_cases import SHORT
 
 from fdwev_common import graph_contract as contract
@@ -71,12 +72,17 @@ def _params(topic: contract.Topic) -> Any:
 
 
 def _run_with_one_message(
-    tmp_path: Path, topic: contract.Topic, message: Callable[[int], Any]
+    tmp_path: Path, topic: contract.Topic, message: Callable[[int], Any],
+    statuses: list[Any] | None = None,
 ) -> tuple[Any, GraphRun]:
     """A lockstep run of the short scenario that gets ``message(stamp_ns)`` once on ``topic``,
-    from a node outside the graph, at BAD_AT_SIM_S: its result and the run."""
+    from a node outside the graph, at BAD_AT_SIM_S: its result and the run. ``statuses``
+    collects every status on /diagnostics."""
     run = GraphRun(SHORT, "cc", 30.0, tmp_path, single_process=True, record=False, quiet=True,
                    wall_timeout_s=WALL_TIMEOUT_S)
+    if statuses is not None:
+        run.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                     lambda msg: statuses.extend(msg.status), 100)
     publisher = None  # from the start on: a publisher on a lockstep topic before it is another graph
     sent = False
     result = None
@@ -122,3 +128,37 @@ def test_undecodable_odometry_bytes_are_dropped_and_counted_never_stopping_a_nod
     assert result.state == "goal_reached_degraded", result.message
     assert run.watcher.faults.get("chassis.rejected_odometry") == 1, run.watcher.faults
     assert result.values["contacts"] == "0"
+
+
+#: The per-step inputs read raw through fdwev_node.cdr.CdrDecoder, with the fault counter
+#: (graph-wide name, fdwev_sim.runner.FAULT_COUNTERS) that counts their undecodable bytes; the
+#: tracker reports an undecodable PreviewState as an ERROR input fault on its status instead.
+RAW_INPUTS = {
+    contract.WHEEL_STATES.name: (contract.WHEEL_STATES, "chassis.rejected_wheel_states"),
+    contract.STEERING_CMD.name: (contract.STEERING_CMD, "chassis.rejected_commands"),
+    contract.WHEEL_CMD.name: (contract.WHEEL_CMD, "sim.rejected_commands"),
+    contract.PREVIEW.name: (contract.PREVIEW, None),
+}
+
+
+@pytest.mark.parametrize("garbage", [b"\x00\x07\x00\x00" + bytes(64), b"\x00\x01\x00\x00" + bytes(6)],
+                         ids=["xcdr2", "truncated"])
+@pytest.mark.parametrize("topic_name", list(RAW_INPUTS))
+def test_undecodable_bytes_on_a_raw_lockstep_input_are_dropped_and_counted(
+    topic_name: str, garbage: bytes, tmp_path: Path
+) -> None:
+    """Bytes that are no plain-CDR message on wheel states, steering or wheel commands or the
+    preview: the reader drops them (the step's re-send brings its own message) and counts them,
+    and the run goes on to its goal without contact."""
+    topic, counter = RAW_INPUTS[topic_name]
+    statuses: list[Any] = []
+    result, run = _run_with_one_message(tmp_path, topic, lambda _stamp_ns: garbage, statuses)
+    assert result.values["contacts"] == "0"
+    if counter is None:
+        assert result.state in ("goal_reached", "goal_reached_degraded"), result.message
+        faults = [s for s in statuses if s.name == contract.TRACKER_STATUS
+                  and s.level == DiagnosticStatus.ERROR and "undecodable preview state" in s.message]
+        assert len(faults) == 1, [s.message for s in statuses if s.name == contract.TRACKER_STATUS]
+    else:
+        assert result.state == "goal_reached_degraded", result.message
+        assert run.watcher.faults.get(counter) == 1, run.watcher.faults
