@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from fdwev_msgs.msg import SteeringCommand, SteeringMode, WheelCommand, WheelStates
+from fdwev_msgs.msg import SteeringCommand, SteeringMode, WheelStates
 from rclpy.node import Node
 
 from fdwev_common import graph_contract as contract
@@ -58,7 +58,7 @@ from fdwev_control.allocation import (
 )
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
 from fdwev_node import topics
-from fdwev_node.cdr import CdrDecoder, decode_or_report
+from fdwev_node.cdr import CdrDecoder, CdrTemplate, decode_or_report
 from fdwev_node.diagnostics import diagnostic
 from fdwev_node.odometry import OdometrySample, decode_odometry
 from fdwev_node.parameters import (
@@ -77,6 +77,8 @@ DIAGNOSTIC_REPEAT_S = 1.0
 _NS = 1_000_000_000
 _STEERING_COMMAND = CdrDecoder(SteeringCommand)
 _WHEEL_STATES = CdrDecoder(WheelStates)
+_WHEEL_COMMAND = CdrTemplate(wheel_command_to_msg(np.zeros(4), np.zeros(4), ns_to_stamp(0)),
+                             ["header.stamp.sec", "header.stamp.nanosec", "steering_angle_rad", "torque_nm"])
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -104,7 +106,7 @@ class ChassisNode(Node):
         topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states, raw=True)
 
-        self._join: LockstepJoin[WheelCommand] = LockstepJoin(("steering", "odometry", "wheel_states"))
+        self._join: LockstepJoin[bytes] = LockstepJoin(("steering", "odometry", "wheel_states"))
         self._newest_steering_ns: int | None = None
         self._started = False
         self._answered_by_watchdog = False
@@ -248,11 +250,12 @@ class ChassisNode(Node):
                       by_watchdog=True)
 
     def _publish(self, stamp: int, output: ChassisOutput, by_watchdog: bool = False) -> None:
-        msg = wheel_command_to_msg(
-            np.asarray(output.steering_angle_rad), np.asarray(output.torque_nm), ns_to_stamp(stamp)
-        )
-        self._wheel_pub.publish(msg)
-        self._join.answer(stamp, msg)
+        sec, nanosec = divmod(stamp, _NS)
+        angles, torques = (np.asarray(v, dtype=float).reshape(4).tolist()
+                           for v in (output.steering_angle_rad, output.torque_nm))
+        data = _WHEEL_COMMAND.encode(sec, nanosec, *angles, *torques)
+        self._wheel_pub.publish(data)  # CDR bytes: no conversion of a message from Python
+        self._join.answer(stamp, data)
         self._answered_by_watchdog = by_watchdog
         if output.fallback_reason:
             self._fallback_steps += 1

@@ -24,6 +24,7 @@ from typing import Any
 
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
 from rclpy.node import Node
+from std_msgs.msg import Header
 
 from fdwev_common import graph_contract as contract
 from fdwev_common.lockstep_join import Arrival, LockstepJoin
@@ -33,6 +34,7 @@ from fdwev_control.preview import PreviewComputer
 from fdwev_control.tracking import PreviewInfo
 from fdwev_msgs_py.conversions import ns_to_stamp, trajectory_from_msg
 from fdwev_node import topics
+from fdwev_node.cdr import CdrTemplates
 from fdwev_node.diagnostics import InputFaultReporter
 from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
@@ -52,13 +54,19 @@ def computer_from(values: dict[str, Any]) -> PreviewComputer:
     )
 
 
-def preview_msg(info: PreviewInfo, stamp: Any, frame_id: str) -> PreviewState:
-    msg = PreviewState()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    for field in PreviewInfo.__dataclass_fields__:
-        setattr(msg, field, float(getattr(info, field)))
-    return msg
+#: The PreviewState fields that carry a PreviewInfo (of the same names).
+_PREVIEW_FIELDS = list(PreviewInfo.__dataclass_fields__)
+#: The PreviewState as CDR bytes, one template per frame id (published as they are: no conversion
+#: of a message from Python).
+_PREVIEW_STATE = CdrTemplates(lambda frame_id: PreviewState(header=Header(frame_id=frame_id)),
+                              ["header.stamp.sec", "header.stamp.nanosec", *_PREVIEW_FIELDS])
+
+
+def preview_bytes(info: PreviewInfo, stamp_ns: int, frame_id: str) -> bytes:
+    """The CDR bytes of the PreviewState of ``info`` stamped ``stamp_ns``, in ``frame_id``."""
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    values = (float(getattr(info, field)) for field in _PREVIEW_FIELDS)
+    return _PREVIEW_STATE.encode((frame_id,), sec, nanosec, *values)
 
 
 class PreviewNode(Node):
@@ -76,7 +84,7 @@ class PreviewNode(Node):
         self._path_error = "no trajectory received yet"
         self._frame_id = "map"
         self._hint: float | None = None
-        self._join: LockstepJoin[PreviewState] = LockstepJoin(("odometry",))
+        self._join: LockstepJoin[bytes] = LockstepJoin(("odometry",))
         self._faults = InputFaultReporter(self, self._diag_pub, contract.PREVIEW_STATUS, "no preview")
 
     def _on_parameters(self, changes: dict[str, Any]) -> str | None:
@@ -121,7 +129,7 @@ class PreviewNode(Node):
             self._report(msg, str(exc))
             return
         self._hint = info.arc_length_m
-        out = preview_msg(info, ns_to_stamp(stamp), self._frame_id)
+        out = preview_bytes(info, stamp, self._frame_id)
         self._preview_pub.publish(out)
         self._join.answer(stamp, out)
         self._report(msg, None)

@@ -71,6 +71,7 @@ from fdwev_msgs.msg import ControllerStatus, PreviewState, ReferenceTrajectory, 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import Header
 
 from fdwev_common import graph_contract as contract
 from fdwev_common.lateral_model import AxleSteering
@@ -83,7 +84,7 @@ from fdwev_control import cc_controller, mpc_controller
 from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
-from fdwev_node.cdr import CdrDecoder, decode_or_report
+from fdwev_node.cdr import CdrDecoder, CdrTemplates, decode_or_report
 from fdwev_node.diagnostics import InputFaultReporter, diagnostic
 from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import (
@@ -103,6 +104,19 @@ BUILD_CHECK_PERIOD_S = 0.02
 BUILD_SWITCH_INTERVAL_S = 0.0005
 _NS = 1_000_000_000
 _PREVIEW_STATE = CdrDecoder(PreviewState)
+
+
+def _steering_command(controller: str, steering_mode: str) -> SteeringCommand:
+    """The tracker's command with its constant fields: the template of its CDR bytes."""
+    return SteeringCommand(header=Header(frame_id="base_link"), controller=controller,
+                           steering_mode=steering_mode)
+
+
+#: The command as CDR bytes (published as they are: no conversion of a message from Python).
+_STEERING_COMMAND = CdrTemplates(_steering_command, [
+    "header.stamp.sec", "header.stamp.nanosec", "front_wheel_angle_rad", "steering_wheel_angle_rad",
+    "curvature_1pm", "target_speed_mps", "target_acceleration_mps2", "rear_wheel_angle_rad",
+])
 
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
@@ -242,7 +256,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
-        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus]] = LockstepJoin(
+        self._join: LockstepJoin[tuple[bytes, ControllerStatus]] = LockstepJoin(
             ("odometry", "preview")
         )
         self._last_angle = 0.0
@@ -453,20 +467,17 @@ class TrackerNode(Node):
             self._report(odom_msg, f"controller {self._controller_name} returned a non-finite command")
             return
         angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
-        cmd = SteeringCommand()
-        cmd.header.stamp = ns_to_stamp(stamp)
-        cmd.header.frame_id = "base_link"
-        cmd.front_wheel_angle_rad = angle
-        cmd.steering_wheel_angle_rad = self._vehicle.chassis.steering_ratio * angle
-        cmd.curvature_1pm = float(out.curvature_1pm)
-        cmd.target_speed_mps = inp.preview.reference_speed_mps
-        cmd.target_acceleration_mps2 = inp.preview.reference_acceleration_mps2
-        cmd.controller = self._controller_name
-        if self._mode_aware and self._steering is not None:
-            cmd.rear_wheel_angle_rad = float(out.rear_wheel_angle_rad)
-            cmd.steering_mode = self._steering.mode
+        with_mode = self._mode_aware and self._steering is not None
+        sec, nanosec = divmod(stamp, _NS)
+        cmd = _STEERING_COMMAND.encode(
+            (self._controller_name, self._steering.mode if with_mode else ""),
+            sec, nanosec, angle, self._vehicle.chassis.steering_ratio * angle, float(out.curvature_1pm),
+            inp.preview.reference_speed_mps, inp.preview.reference_acceleration_mps2,
+            float(out.rear_wheel_angle_rad) if with_mode else 0.0,
+        )
         status = ControllerStatus()
-        status.header = cmd.header
+        status.header.stamp = ns_to_stamp(stamp)
+        status.header.frame_id = "base_link"
         status.controller = self._controller_name
         status.solve_time_ms = solve_ms
         status.solver_status = out.solver_status

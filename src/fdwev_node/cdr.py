@@ -43,6 +43,11 @@ _BASIC_CODES = {
 _FIXED, _ALIGN, _STRING = 0, 1, 2
 
 
+def _is_number_array(slot_type: Any) -> bool:
+    return (isinstance(slot_type, definition.Array) and isinstance(slot_type.value_type, definition.BasicType)
+            and slot_type.value_type.typename in _BASIC_CODES)
+
+
 class _LayoutBuilder:
     """Flattens a message class into read operations and the field positions in the flat values.
 
@@ -72,8 +77,7 @@ class _LayoutBuilder:
     def _field(self, slot_type: Any, where: str) -> Callable[[tuple[Any, ...]], Any]:
         if isinstance(slot_type, definition.BasicType) and slot_type.typename in _BASIC_CODES:
             return operator.itemgetter(self._fixed(_BASIC_CODES[slot_type.typename], 1))
-        if (isinstance(slot_type, definition.Array) and isinstance(slot_type.value_type, definition.BasicType)
-                and slot_type.value_type.typename in _BASIC_CODES):
+        if _is_number_array(slot_type):
             first = self._fixed(_BASIC_CODES[slot_type.value_type.typename], slot_type.size)
             return operator.itemgetter(slice(first, first + slot_type.size))
         if isinstance(slot_type, definition.UnboundedString):
@@ -154,6 +158,118 @@ class CdrDecoder:
             raise ValueError(f"a {len(data)}-byte message is too short for the {self._name} its "
                              "field layout describes") from None
         return self._build(tuple(values))
+
+
+class CdrTemplate:
+    """A message's CDR bytes (plain little-endian CDR, as rclpy serialises) with the values of
+    some of its fields written in per publish: a publisher of bytes skips rclpy's conversion of
+    the whole message from Python.
+
+    Built from a message whose other fields (frames, covariances, constants) stay as they are, and
+    the dotted names of the fields that change (``header.stamp.sec``, ``transforms[2].transform.
+    rotation.z``; numbers or fixed-size arrays of numbers; strings and sequence lengths are fixed by
+    the template). :meth:`encode` takes their values in that order, each array spread into its
+    elements, and gives the bytes ``serialize_message`` gives for the message with those values
+    (alignment padding zeroed; rclpy's is whatever its buffer held).
+    """
+
+    def __init__(self, msg: Any, fields: list[str]) -> None:
+        from rclpy.serialization import serialize_message
+
+        places: dict[str, tuple[int, str]] = {}
+        covered: list[tuple[int, int]] = []
+        end = _place_fields(msg, "", 0, places, covered)
+        data = bytearray(serialize_message(msg))
+        if bytes(data[:2]) != b"\x00\x01" or end != len(data) - _ENCAPSULATION_BYTES:
+            raise TypeError(f"{type(msg).__name__}: rclpy's CDR bytes do not follow the field layout")
+        self._template = bytearray(len(data))  # padding zero: rclpy leaves it undefined
+        self._template[:_ENCAPSULATION_BYTES] = data[:_ENCAPSULATION_BYTES]
+        for start, stop in covered:
+            at = slice(_ENCAPSULATION_BYTES + start, _ENCAPSULATION_BYTES + stop)
+            self._template[at] = data[at]
+        missing = [name for name in fields if name not in places]
+        if missing:
+            raise KeyError(f"{type(msg).__name__} has no number field {', '.join(missing)}")
+        # Adjacent fields in the given order are written by one struct each.
+        groups: list[tuple[int, str]] = []
+        for name in fields:
+            offset, code = places[name]
+            if groups and groups[-1][0] + struct.calcsize("<" + groups[-1][1]) == offset:
+                groups[-1] = (groups[-1][0], groups[-1][1] + code)
+            else:
+                groups.append((offset, code))
+        # One struct code per value (an array's code repeated), so a group takes len(code) values.
+        self._writes = [(struct.Struct("<" + code), _ENCAPSULATION_BYTES + offset, len(code))
+                        for offset, code in groups]
+        self._value_count = sum(count for _, _, count in self._writes)
+        self._buffer = bytearray(self._template)
+
+    def encode(self, *values: Any) -> bytes:
+        """The message's bytes with ``values`` (the fields' values in their order, arrays spread)."""
+        if len(values) != self._value_count:
+            raise ValueError(f"{len(values)} values for the template's {self._value_count}")
+        buffer, at = self._buffer, 0
+        for writer, offset, count in self._writes:
+            writer.pack_into(buffer, offset, *values[at:at + count])
+            at += count
+        return bytes(buffer)
+
+
+class CdrTemplates:
+    """The :class:`CdrTemplate` of one message for each value of its string fields (a frame id, a
+    controller's name), built on first use: ``template_message(*strings)`` makes the message with
+    those strings (its other constant fields set), ``fields`` are written per publish."""
+
+    def __init__(self, template_message: Callable[..., Any], fields: list[str]) -> None:
+        self._make = template_message
+        self._fields = fields
+        self._templates: dict[tuple[str, ...], CdrTemplate] = {}
+
+    def encode(self, strings: tuple[str, ...], *values: Any) -> bytes:
+        template = self._templates.get(strings)
+        if template is None:
+            template = self._templates[strings] = CdrTemplate(self._make(*strings), self._fields)
+        return template.encode(*values)
+
+
+def _place_fields(msg: Any, prefix: str, offset: int, places: dict[str, tuple[int, str]],
+                  covered: list[tuple[int, int]]) -> int:
+    """Walk ``msg``'s fields in CDR order from ``offset`` (of the body): each number field's
+    (offset, struct code) into ``places`` by dotted name, every byte range that holds data into
+    ``covered``; the offset after the message."""
+    for name, slot_type in zip(msg.get_fields_and_field_types(), type(msg).SLOT_TYPES, strict=True):
+        value, where = getattr(msg, name), f"{prefix}{name}"
+        if isinstance(slot_type, definition.BasicType) and slot_type.typename in _BASIC_CODES:
+            offset = _place_numbers(where, _BASIC_CODES[slot_type.typename], 1, offset, places, covered)
+        elif _is_number_array(slot_type):
+            code = _BASIC_CODES[slot_type.value_type.typename]
+            offset = _place_numbers(where, code, slot_type.size, offset, places, covered)
+        elif isinstance(slot_type, definition.UnboundedString):
+            offset += -offset % 4
+            size = 4 + len(value.encode("utf-8")) + 1
+            covered.append((offset, offset + size))
+            offset += size
+        elif isinstance(slot_type, definition.NamespacedType):
+            offset = _place_fields(value, f"{where}.", offset, places, covered)
+        elif isinstance(slot_type, definition.AbstractSequence) and isinstance(
+                slot_type.value_type, definition.NamespacedType):
+            offset += -offset % 4
+            covered.append((offset, offset + 4))
+            offset += 4
+            for index, element in enumerate(value):
+                offset = _place_fields(element, f"{where}[{index}].", offset, places, covered)
+        else:
+            raise TypeError(f"{where}: a {type(slot_type).__name__} field is not encoded here")
+    return offset
+
+
+def _place_numbers(where: str, code: str, count: int, offset: int, places: dict[str, tuple[int, str]],
+                   covered: list[tuple[int, int]]) -> int:
+    size = struct.calcsize(code)
+    offset += -offset % size
+    places[where] = (offset, code * count)
+    covered.append((offset, offset + size * count))
+    return offset + size * count
 
 
 def cdr_body(data: bytes) -> tuple[str, memoryview]:

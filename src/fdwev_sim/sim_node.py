@@ -79,14 +79,9 @@ from fdwev_common import graph_contract as contract
 from fdwev_common.model_mismatch import LoopModel
 from fdwev_common.scenario import Pose2D, load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
-from fdwev_msgs_py.conversions import (
-    ns_to_stamp,
-    stamp_to_ns,
-    wheel_command_arrays,
-    wheel_states_to_msg,
-)
+from fdwev_msgs_py.conversions import WHEEL_STATE_FIELDS, ns_to_stamp, stamp_to_ns, wheel_command_arrays
 from fdwev_node import topics
-from fdwev_node.cdr import CdrDecoder, decode_or_report
+from fdwev_node.cdr import CdrDecoder, CdrTemplate, decode_or_report
 from fdwev_node.odometry import quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
@@ -289,7 +284,7 @@ class SimNode(Node):
         self._reported_state = self._runner.run_state
         self._stalls = 0  # lockstep steps whose command was later than command_timeout_s
         self._stall_reports = 0  # warnings logged for the current step
-        self._messages: tuple[Clock, Odometry, Imu, WheelStates, TFMessage | None] | None = None
+        self._messages: tuple[bytes, bytes, bytes, bytes, bytes | None] | None = None
         self._templates = self._message_templates()
 
         check_period = max(0.001, min(p["resend_period_s"], p["command_timeout_s"]) / 4.0)
@@ -488,10 +483,11 @@ class SimNode(Node):
         if not resend and tf is not None:  # tf2 warns of a transform repeated with its stamp
             self._tf_pub.publish(tf)
 
-    def _message_templates(self) -> tuple[Clock, Odometry, Imu, WheelStates, TFMessage]:
-        """The step's messages with their constant fields (frames, covariances, wheel offsets)
-        set once; :meth:`_build_messages` fills in the step's values. One set is reused from step
-        to step: a publish serialises at once, and a re-send publishes the current step's."""
+    def _message_templates(self) -> tuple[CdrTemplate, CdrTemplate, CdrTemplate, CdrTemplate, CdrTemplate]:
+        """The step's messages as CDR templates (:class:`fdwev_node.cdr.CdrTemplate`) with their
+        constant fields (frames, covariances, wheel offsets) set once; :meth:`_build_messages`
+        writes in the step's values and the bytes are published as they are (rclpy's conversion
+        of each message from Python cost more than the sim's step)."""
         n, floor = self._noise, self._floor_var
 
         def var(std: float) -> float:
@@ -519,54 +515,40 @@ class SimNode(Node):
             *(_transform(zero, contract.BASE_FRAME, frame, offset, 0.0)
               for frame, offset in zip(contract.WHEEL_FRAMES, self._wheel_offsets, strict=True)),
         ])
-        return Clock(), odom, imu, WheelStates(), tf
-
-    def _build_messages(
-        self, m: VehicleSample
-    ) -> tuple[Clock, Odometry, Imu, WheelStates, TFMessage | None]:
-        """The step's messages from the measurement; no TF without a subscriber to it."""
-        stamp = ns_to_stamp(self._runner.stamp_ns)
-        clock, odom, imu, wheels, tf = self._templates
-        clock.clock = stamp
-        qz, qw = _yaw_quaternion(m.yaw_rad)
-
-        odom.header.stamp = stamp
-        odom.pose.pose.position.x = m.x_m
-        odom.pose.pose.position.y = m.y_m
-        odom.pose.pose.orientation.z = qz
-        odom.pose.pose.orientation.w = qw
-        odom.twist.twist.linear.x = m.vx_mps
-        odom.twist.twist.linear.y = m.vy_mps
-        odom.twist.twist.angular.z = m.yaw_rate_radps
-
-        imu.header.stamp = stamp
-        imu.orientation.z = qz
-        imu.orientation.w = qw
-        imu.angular_velocity.z = m.yaw_rate_radps
-        imu.linear_acceleration.x = m.longitudinal_acceleration_mps2
-        imu.linear_acceleration.y = m.lateral_acceleration_mps2
-
-        wheel_states_to_msg(
-            {
-                "steering_angle_rad": m.steering_angle_rad,
-                "angular_speed_radps": m.angular_speed_radps,
-                "torque_nm": m.torque_nm,
-                "longitudinal_slip": m.longitudinal_slip,
-                "slip_angle_rad": m.slip_angle_rad,
-                "normal_load_n": m.normal_load_n,
-                "longitudinal_force_n": m.longitudinal_force_n,
-                "lateral_force_n": m.lateral_force_n,
-            },
-            stamp,
-            wheels,
+        wheels = WheelStates()
+        wheels.header.frame_id = contract.BASE_FRAME
+        stamp, pose = ["header.stamp.sec", "header.stamp.nanosec"], [f"transform.rotation.{c}" for c in "zw"]
+        return (
+            CdrTemplate(Clock(), ["clock.sec", "clock.nanosec"]),
+            CdrTemplate(odom, [*stamp, "pose.pose.position.x", "pose.pose.position.y",
+                               "pose.pose.orientation.z", "pose.pose.orientation.w", "twist.twist.linear.x",
+                               "twist.twist.linear.y", "twist.twist.angular.z"]),
+            CdrTemplate(imu, [*stamp, "orientation.z", "orientation.w", "angular_velocity.z",
+                              "linear_acceleration.x", "linear_acceleration.y"]),
+            CdrTemplate(wheels, [*stamp, *WHEEL_STATE_FIELDS]),
+            CdrTemplate(tf, [f"transforms[{i}].{field}" for i in range(len(tf.transforms))
+                             for field in (*stamp, *(["transform.translation.x", "transform.translation.y"]
+                                                     if i == 0 else []), *pose)]),
         )
+
+
+    def _build_messages(self, m: VehicleSample) -> tuple[bytes, bytes, bytes, bytes, bytes | None]:
+        """The step's messages (CDR bytes) from the measurement; no TF without a subscriber to it."""
+        sec, nanosec = divmod(self._runner.stamp_ns, NS_PER_S)
+        clock, odom, imu, wheels, tf = self._templates
+        qz, qw = _yaw_quaternion(m.yaw_rad)
+        odom_bytes = odom.encode(sec, nanosec, m.x_m, m.y_m, qz, qw, m.vx_mps, m.vy_mps, m.yaw_rate_radps)
+        imu_bytes = imu.encode(sec, nanosec, qz, qw, m.yaw_rate_radps, m.longitudinal_acceleration_mps2,
+                               m.lateral_acceleration_mps2)
+        wheel_values = np.concatenate([np.asarray(getattr(m, name), dtype=float).reshape(4)
+                                       for name in WHEEL_STATE_FIELDS])
+        wheels_bytes = wheels.encode(sec, nanosec, *wheel_values.tolist())
         if not self._tf_pub.get_subscription_count():  # TF is for viewers and bags only
-            return clock, odom, imu, wheels, None
-        base, *steered = tf.transforms
-        _place(base, stamp, (m.x_m, m.y_m, 0.0), m.yaw_rad)
-        for transform, offset, angle in zip(steered, self._wheel_offsets, m.steering_angle_rad, strict=True):
-            _place(transform, stamp, offset, float(angle))
-        return clock, odom, imu, wheels, tf
+            return clock.encode(sec, nanosec), odom_bytes, imu_bytes, wheels_bytes, None
+        places = [sec, nanosec, m.x_m, m.y_m, qz, qw]
+        for angle in m.steering_angle_rad:
+            places += [sec, nanosec, *_yaw_quaternion(float(angle))]
+        return clock.encode(sec, nanosec), odom_bytes, imu_bytes, wheels_bytes, tf.encode(*places)
 
     def _publish_diagnostics(self) -> None:
         values = self._runner.diagnostic_values()
