@@ -53,7 +53,9 @@ Bad input gets no command (nothing is computed from garbage) and an ERROR status
 stale trajectory (older than ``trajectory_max_age_s`` behind the
 odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
 the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
-longer describes the situation), or a non-finite PreviewState. When good input returns the
+longer describes the situation), a non-finite PreviewState, or bytes on ``vehicle/odom`` or
+``control/preview`` that are no such message (both are subscribed raw and decoded here,
+:mod:`fdwev_node.odometry`, :mod:`fdwev_node.cdr`). When good input returns the
 controller is reset to the last command (bumpless) and an OK status is published.
 """
 

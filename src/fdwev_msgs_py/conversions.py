@@ -108,18 +108,5 @@ WHEEL_STATE_FIELDS = (
 )
 
 
-def wheel_states_to_msg(
-    values: dict[str, np.ndarray], stamp: Time, msg: WheelStates | None = None
-) -> WheelStates:
-    """WheelStates from a mapping of every field in WHEEL_STATE_FIELDS to a 4-array; with
-    ``msg``, that message is filled in (a publisher that reuses one message per step)."""
-    msg = WheelStates() if msg is None else msg
-    msg.header.stamp = stamp
-    msg.header.frame_id = "base_link"
-    for name in WHEEL_STATE_FIELDS:
-        setattr(msg, name, np.asarray(values[name], dtype=float).reshape(4))
-    return msg
-
-
 def wheel_states_arrays(msg: WheelStates) -> dict[str, np.ndarray]:
     return {name: np.array(getattr(msg, name), dtype=float) for name in WHEEL_STATE_FIELDS}
