@@ -59,7 +59,8 @@ class Driver:
         wheels.angular_speed_radps = np.full(4, speed / VEHICLE.chassis.wheel_radius_m)
         self.wheels_pub.publish(wheels)
 
-    def steer(self, stamp_ns: int, angle: float = 0.1, speed: float = 9.0, accel: float = 0.5) -> None:
+    def steer(self, stamp_ns: int, angle: float = 0.1, speed: float = 9.0, accel: float = 0.5,
+              refusal: str = "") -> None:
         msg = SteeringCommand()
         msg.header.stamp = ns_to_stamp(stamp_ns)
         msg.front_wheel_angle_rad = angle
@@ -67,6 +68,7 @@ class Driver:
         msg.target_speed_mps = speed
         msg.target_acceleration_mps2 = accel
         msg.controller = "cc"
+        msg.refusal = refusal
         self.steer_pub.publish(msg)
 
     def wait_commands(self, count: int) -> WheelCommand:
@@ -131,6 +133,43 @@ def test_nan_command_holds_the_steering_brakes_and_is_counted(ros_graph) -> None
     driver.step(40)
     ros_graph.spin_until(lambda: values_of(driver.diagnostics[-1])["rejected_commands"] == "35",
                          what="35 rejected commands counted")
+
+
+def test_a_refused_step_is_answered_at_once_by_the_minimum_risk_stop_and_counted(ros_graph) -> None:
+    """The tracker refuses (valid inputs, e.g. the car 5 m off the trajectory): each refused step
+    gets its wheel command at once (a lockstep sim must not wait for ever), steering held and
+    braking, counted as tracker_refusals, not as rejected commands; a re-sent step is answered
+    by the same command."""
+    driver = Driver(ros_graph)
+    for k in range(5):
+        valid = driver.step(k)
+    reason = "vehicle 5.02 m off the trajectory (max_lateral_deviation_m 5.0)"
+    for k in range(5, 20):
+        answer = driver.step(k, angle=math.nan, speed=math.nan, accel=math.nan, refusal=reason)
+        assert stamp_to_ns(answer.header.stamp) == START_NS + k * PERIOD_NS
+        assert list(answer.steering_angle_rad) == pytest.approx(list(valid.steering_angle_rad), abs=1e-12)
+        assert sum(answer.torque_nm) < 0.0
+    driver.sensors(START_NS + 19 * PERIOD_NS)  # the sim re-sends the last step: the same answer
+    driver.steer(START_NS + 19 * PERIOD_NS, angle=math.nan, speed=math.nan, accel=math.nan, refusal=reason)
+    again = driver.wait_commands(21)
+    assert list(again.torque_nm) == list(answer.torque_nm)
+    ros_graph.spin_until(lambda: values_of(driver.diagnostics[-1]).get("tracker_refusals") == "15",
+                         what="15 refusals counted")
+    last = values_of(driver.diagnostics[-1])
+    assert last["rejected_commands"] == "0" and last["fallback_episodes"] == "1"
+    error = next(d for d in driver.diagnostics if d.level == DiagnosticStatus.ERROR)
+    assert "tracker refuses to command: vehicle 5.02 m off" in error.message
+
+
+def test_a_refusal_before_the_first_command_is_not_answered_nor_counted(ros_graph) -> None:
+    driver = Driver(ros_graph)
+    driver.sensors(START_NS)
+    driver.steer(START_NS, angle=math.nan, speed=math.nan, accel=math.nan,
+                 refusal="no trajectory received yet")
+    ros_graph.spin_for(0.3)
+    assert driver.commands == []  # start-up: the sim waits, the car stands
+    assert stamp_to_ns(driver.step(1).header.stamp) == START_NS + PERIOD_NS
+    assert all(values_of(d).get("tracker_refusals", "0") == "0" for d in driver.diagnostics)
 
 
 def test_the_watchdog_releases_when_the_tracker_comes_back_whatever_the_order(ros_graph) -> None:

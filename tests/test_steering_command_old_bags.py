@@ -1,5 +1,6 @@
-"""SteeringCommand gained the rear axle angle and the steering mode: bags recorded before decode
-by their own embedded definition, and read as mode-less commands with a straight rear."""
+"""SteeringCommand gained the rear axle angle, the steering mode and the refusal: bags recorded
+before decode by their own embedded definition, and read as mode-less commands with a straight
+rear and no refusal."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from fdwev_msgs_py.bag_types import MSG_DIR, fdwev_typestore, typestore_for_bag
-from fdwev_msgs_py.conversions import steering_command_rear
+from fdwev_msgs_py.conversions import steering_command_rear, steering_command_refusal
 from fdwev_tools.bag_io import BagReader
 
 TYPE = "fdwev_msgs/msg/SteeringCommand"
@@ -53,11 +54,14 @@ def test_a_bag_of_the_old_layout_decodes_as_a_mode_less_command(tmp_path: Path) 
     assert store is not fdwev_typestore()
     assert (msg.front_wheel_angle_rad, msg.curvature_1pm, msg.controller) == (0.1, 0.03, "mpc")
     assert steering_command_rear(msg) == (0.0, "")
+    assert steering_command_refusal(msg) == ""  # a command: no refusal in the old layout
 
 
 def test_a_bag_of_the_current_layout_keeps_rear_angle_and_mode(tmp_path: Path) -> None:
     assert "rear_wheel_angle_rad" in (MSG_DIR / "SteeringCommand.msg").read_text()
-    write_bag(tmp_path / "new", fdwev_typestore(), rear_wheel_angle_rad=-0.04, steering_mode="four_wheel")
+    write_bag(tmp_path / "new", fdwev_typestore(), rear_wheel_angle_rad=-0.04, steering_mode="four_wheel",
+              refusal="vehicle 5.02 m off the trajectory")
     store, msg = read_back(tmp_path / "new")
     assert store is fdwev_typestore()
     assert steering_command_rear(msg) == (-0.04, "four_wheel")
+    assert steering_command_refusal(msg) == "vehicle 5.02 m off the trajectory"

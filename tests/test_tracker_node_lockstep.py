@@ -92,6 +92,21 @@ class Rig:
         return None
 
 
+    def refused_step(self, stamp_ns: int, x: float, y: float) -> SteeringCommand:
+        """A step the tracker refuses: one SteeringCommand with the reason and NaN values, an
+        ERROR diagnostic, no ControllerStatus (the controller did not run)."""
+        before, diags, statuses = len(self.commands), len(self.diagnostics), len(self.statuses)
+        self.odom_pub.publish(self.odometry(stamp_ns, x, y))
+        self.graph.spin_until(lambda: len(self.commands) > before and len(self.diagnostics) > diags, 10.0,
+                              f"refusal for {stamp_ns}")
+        self.graph.spin_for(0.1)
+        cmd = self.commands[-1]
+        assert stamp_to_ns(cmd.header.stamp) == stamp_ns and cmd.refusal
+        assert math.isnan(cmd.front_wheel_angle_rad) and math.isnan(cmd.target_speed_mps)
+        assert len(self.statuses) == statuses
+        return cmd
+
+
 def _straight() -> ReferencePath:
     x = np.arange(0.0, 300.0, 0.5)
     return ReferencePath(x, np.zeros_like(x), speed=np.full_like(x, SPEED), acceleration=np.full_like(x, 0.1))
@@ -153,7 +168,7 @@ def test_swap_during_a_run_gives_a_continuous_command(rig: Rig) -> None:
     assert rig.statuses[25].controller == "mpc" and rig.statuses[25].solve_time_ms > 0.0
 
 
-def test_bad_input_gives_no_command_a_diagnostic_and_recovers(rig: Rig) -> None:
+def test_bad_input_gives_no_command_a_stale_trajectory_a_refusal_and_both_recover(rig: Rig) -> None:
     rig.step(0, 0.0, -0.2)
     rig.step(DT_NS, 0.16, float("nan"), expect_command=False)
     assert "non-finite pose.position.y" in rig.diagnostics[-1]
@@ -165,12 +180,27 @@ def test_bad_input_gives_no_command_a_diagnostic_and_recovers(rig: Rig) -> None:
 
     assert rig.tracker.set_parameters([Parameter("trajectory_max_age_s", value=1.0)])[0].successful
     stale_stamp = 3 * 1_000_000_000
-    rig.step(stale_stamp, 0.8, -0.2, expect_command=False)
-    assert "trajectory stale" in rig.diagnostics[-1]
+    refusal = rig.refused_step(stale_stamp, 0.8, -0.2)
+    assert refusal.refusal.startswith("trajectory stale") and "trajectory stale" in rig.diagnostics[-1]
     rig.publish_path(_straight(), stamp_ns=stale_stamp)
     rig.graph.spin_until(lambda: rig.tracker._path_stamp_ns == stale_stamp, 10.0, "fresh trajectory")
     cmd = rig.step(stale_stamp + DT_NS, 0.96, -0.2)
     assert cmd is not None and math.isfinite(cmd.front_wheel_angle_rad)
+
+
+def test_a_vehicle_too_far_off_the_trajectory_gets_a_refusal_repeated_on_a_resend(rig: Rig) -> None:
+    """Valid input the tracker cannot track from is answered explicitly (the chassis stops the
+    car at once), and a re-sent step gets the same refusal; garbage input gets no answer."""
+    rig.step(0, 0.0, -0.2)
+    refusal = rig.refused_step(DT_NS, 0.16, -6.0)
+    assert "6.00 m off the trajectory (max_lateral_deviation_m 5.0)" in refusal.refusal
+    assert "no command: vehicle" in rig.diagnostics[-1]
+    rig.odom_pub.publish(rig.odometry(DT_NS, 0.16, -6.0))
+    rig.graph.spin_until(lambda: len(rig.commands) == 3, 10.0, "refusal republished")
+    assert rig.commands[-1].refusal == refusal.refusal
+    rig.step(2 * DT_NS, 0.32, float("nan"), expect_command=False)  # garbage: the re-send heals it
+    cmd = rig.step(3 * DT_NS, 0.48, -0.2)
+    assert cmd is not None and cmd.refusal == "" and math.isfinite(cmd.front_wheel_angle_rad)
 
 
 @pytest.mark.parametrize("points", ["empty", "one", "non_finite"])

@@ -25,7 +25,8 @@ plants:
     vehicle.mass_kg: "+20%"
     vehicle.yaw_inertia_kgm2: "+20%"
     tyre.cornering_stiffness_factor: 12.0
-# A lockstep case of the suite takes well under a minute of wall time; one that the tracker gives
-# up on stalls the lockstep until this ends it.
+# A lockstep case of the suite takes well under a minute of wall time (a step the tracker refuses
+# is answered by the chassis' stop, so a refusal ends as timeout in sim time); a graph that hangs
+# ends here.
 wall_timeout_s: 180.0
 keep_bags: 6

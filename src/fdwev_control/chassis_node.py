@@ -20,7 +20,9 @@ stamp is answered by republishing the last WheelCommand, never by recomputing; a
 dropped (one :class:`fdwev_common.lockstep_join.LockstepJoin` over the three inputs).
 
 Bad input: a steering command with a non-finite field (or one for another steering mode) is
-rejected and answered at once by the minimum-risk stop of
+rejected, and the tracker's refusal of a step (``refusal`` set: its inputs were valid, but it
+cannot command from them, e.g. the car too far off the trajectory) is taken; both are answered
+at once by the minimum-risk stop of
 :meth:`fdwev_control.allocation.ChassisAllocator.fallback` (steering held, braking at a share of
 mu g to a standstill, brakes holding). Stale steering (the newest SteeringCommand older than
 ``steering_timeout_s`` of sim time behind an odometry sample the chassis holds in full, i.e. the
@@ -29,8 +31,9 @@ odometry sample. Every command that arrives counts as a sign of life, also one f
 watchdog has answered already: the next step waits for the tracker again, whatever order the
 messages came in, and its command takes over (within ``recovery_window_s`` while rolling, else
 after the standstill). Fallback episodes, their total and longest duration, rejected commands,
-stale steps and late commands are counted on ``/diagnostics`` (ERROR while a fallback answers).
-No command is published before the first valid SteeringCommand (start-up).
+stale steps, late commands and the tracker's refusals are counted on ``/diagnostics`` (ERROR
+while a fallback answers). No command is published before the first valid SteeringCommand
+(start-up; a refusal then is logged, not counted).
 """
 
 from __future__ import annotations
@@ -53,7 +56,13 @@ from fdwev_control.allocation import (
     ChassisOutput,
     invalid_fields,
 )
-from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
+from fdwev_msgs_py.conversions import (
+    ns_to_stamp,
+    stamp_to_ns,
+    steering_command_rear,
+    steering_command_refusal,
+    wheel_command_to_msg,
+)
 from fdwev_node import topics
 from fdwev_node.diagnostics import diagnostic
 from fdwev_node.odometry import OdometrySample, decode_odometry
@@ -105,6 +114,7 @@ class ChassisNode(Node):
         self._rejected_commands = 0
         self._stale_steps = 0
         self._rejected_odometry = 0  # undecodable odometry messages (a foreign publisher's)
+        self._tracker_refusals = 0  # steps the tracker refused to command, answered by the fallback
         self._fallback_steps = 0
         self._diag_counts: tuple[int, ...] = (0, 0, 0)
         self._diag_limits: tuple[str, ...] = ()
@@ -139,10 +149,12 @@ class ChassisNode(Node):
     # -- inputs -----------------------------------------------------------------------------------
     def _on_steering(self, msg: SteeringCommand) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
+        refusal = steering_command_refusal(msg)
         command = _command_from(msg)
-        bad = invalid_fields(command)
+        bad = [] if refusal else invalid_fields(command)
         if not bad and (self._newest_steering_ns is None or stamp > self._newest_steering_ns):
-            # A sign of life even when its step was answered already (the watchdog must release).
+            # A sign of life even when its step was answered already (the watchdog must release),
+            # also a refusal: the tracker answers, so the refusal (not the watchdog) answers its step.
             self._newest_steering_ns = stamp
         arrival = self._join.arrival(stamp)
         if arrival is Arrival.REPEATED:
@@ -158,9 +170,18 @@ class ChassisNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        if bad:
-            reason = "non-finite steering command: " + ", ".join(bad)
-            self._rejected_commands += 1
+        if refusal and not self._started:
+            # Start-up (e.g. no trajectory yet): the sim waits, the car stands; not a fault.
+            self.get_logger().info(f"tracker refuses to command: {refusal} (before the first valid "
+                                   "command: not answered)", throttle_duration_sec=1.0)
+            return
+        if refusal or bad:
+            if refusal:
+                reason = f"tracker refuses to command: {refusal}"
+                self._tracker_refusals += 1
+            else:
+                reason = "non-finite steering command: " + ", ".join(bad)
+                self._rejected_commands += 1
             if self._started:
                 answer = self._allocator.fallback(command.stamp_s, reason, self._measurement_at(stamp))
                 self._publish(stamp, answer)
@@ -250,7 +271,8 @@ class ChassisNode(Node):
         limits = output.active_limits
         previous, self._diag_limits = self._diag_limits, limits
         record = self._allocator.fallback_record()
-        counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry)
+        counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry,
+                  self._tracker_refusals)
         counts_changed, self._diag_counts = counts != self._diag_counts, counts
         if counts_changed:
             due = True
@@ -289,6 +311,7 @@ class ChassisNode(Node):
             "rejected_commands": str(self._rejected_commands),
             "stale_steps": str(self._stale_steps),
             "rejected_odometry": str(self._rejected_odometry),
+            "tracker_refusals": str(self._tracker_refusals),
             "late_commands": str(self._late_commands),
         }
         self._diag_pub.publish(

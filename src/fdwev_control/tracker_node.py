@@ -49,13 +49,19 @@ A trajectory that cannot be used (empty, non-finite, fewer than 2 usable points)
 valid one: the node keeps driving the last valid trajectory and says so in an ERROR status on
 ``/diagnostics`` (``rejected_trajectories`` counts them).
 Bad input gets no command (nothing is computed from garbage) and an ERROR status on
-``/diagnostics`` naming the reason: odometry with non-finite fields, no usable trajectory yet, a
-stale trajectory (older than ``trajectory_max_age_s`` behind the
+``/diagnostics`` naming the reason: odometry with non-finite fields or a non-finite PreviewState
+(in lockstep the sim re-sends the step, and a foreign message's garbage heals with the re-send).
+Valid input the tracker cannot command from gets an explicit *refusal*, a SteeringCommand of
+the step with ``refusal`` naming the reason and NaN values, and the same ERROR status: no
+usable trajectory yet, a stale trajectory (older than ``trajectory_max_age_s`` behind the
 odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
 the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
-longer describes the situation), or a non-finite PreviewState. When good input returns the
-controller is reset to the last command (bumpless) and an OK status is published.
+longer describes the situation), or a non-finite controller output. A re-send of that step
+cannot change the answer, so the chassis answers the refusal at once with its minimum-risk stop
+(a lockstep sim would otherwise wait for the step's command for ever). When good input returns
+the controller is reset to the last command (bumpless) and an OK status is published.
 """
+
 
 from __future__ import annotations
 
@@ -101,6 +107,11 @@ BUILD_CHECK_PERIOD_S = 0.02
 #: The interpreter's thread switch interval while a build runs (Python's default is 0.005 s) [s].
 BUILD_SWITCH_INTERVAL_S = 0.0005
 _NS = 1_000_000_000
+
+
+class TrackingRefusal(ValueError):
+    """Valid inputs the tracker cannot command from (module docstring): answered by a refusal."""
+
 
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
@@ -240,7 +251,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
-        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus]] = LockstepJoin(
+        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus | None]] = LockstepJoin(
             ("odometry", "preview")
         )
         self._last_angle = 0.0
@@ -413,7 +424,8 @@ class TrackerNode(Node):
             # Only odometry: the preview node answers the same re-sent step too.
             cmd, status = self._join.reply
             self._cmd_pub.publish(cmd)
-            self._status_pub.publish(status)
+            if status is not None:
+                self._status_pub.publish(status)
             return
         self._try_answer(stamp)
 
@@ -432,6 +444,9 @@ class TrackerNode(Node):
         odom_msg, preview_msg = inputs["odometry"], inputs["preview"]
         try:
             inp = self._tracking_input(stamp, odom_msg, preview_msg)
+        except TrackingRefusal as exc:
+            self._refuse(stamp, odom_msg, str(exc))
+            return
         except ValueError as exc:
             self._report(odom_msg, str(exc))
             return
@@ -441,7 +456,7 @@ class TrackerNode(Node):
         out = self._controller.step(inp)
         solve_ms = 1e3 * (time.perf_counter() - start)  # reported only, never used to decide
         if not math.isfinite(out.front_wheel_angle_rad) or not math.isfinite(out.curvature_1pm):
-            self._report(odom_msg, f"controller {self._controller_name} returned a non-finite command")
+            self._refuse(stamp, odom_msg, f"controller {self._controller_name} returned a non-finite command")
             return
         angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
         cmd = SteeringCommand()
@@ -471,19 +486,36 @@ class TrackerNode(Node):
         self._last_angle, self._last_cmd_ns = angle, stamp
         self._report(odom_msg, None)
 
+    def _refuse(self, stamp: int, odom_msg: OdometrySample, reason: str) -> None:
+        """Answer the step with a refusal naming ``reason`` (module docstring); a re-sent step
+        gets the same refusal again."""
+        cmd = SteeringCommand()
+        cmd.header.stamp = ns_to_stamp(stamp)
+        cmd.header.frame_id = "base_link"
+        cmd.front_wheel_angle_rad = cmd.steering_wheel_angle_rad = cmd.curvature_1pm = math.nan
+        cmd.target_speed_mps = cmd.target_acceleration_mps2 = cmd.rear_wheel_angle_rad = math.nan
+        cmd.controller = self._controller_name
+        if self._mode_aware and self._steering is not None:
+            cmd.steering_mode = self._steering.mode
+        cmd.refusal = reason
+        self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
+        self._join.answer(stamp, (cmd, None))
+        self._report(odom_msg, reason)
+
     def _tracking_input(
         self, stamp: int, odom_msg: OdometrySample, preview_msg: PreviewState
     ) -> TrackingInput:
-        """The controller's input, or ValueError naming what is wrong with the inputs."""
+        """The controller's input, or ValueError naming what is wrong with the inputs
+        (TrackingRefusal where they are valid but cannot be tracked)."""
         odom = planar_odometry(odom_msg)
         if self._steering is None:
             raise ValueError(self._steering_error)
         if self._path is None:
-            raise ValueError(self._path_error)
+            raise TrackingRefusal(self._path_error)
         max_age = self._params["trajectory_max_age_s"]
         age_s = (stamp - self._path_stamp_ns) / _NS
         if max_age > 0.0 and age_s > max_age:
-            raise ValueError(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
+            raise TrackingRefusal(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
         info = PreviewInfo(**{f: float(getattr(preview_msg, f)) for f in PreviewInfo.__dataclass_fields__})
         bad = [f for f, v in info.__dict__.items() if not math.isfinite(v)]
         if bad:
@@ -492,7 +524,7 @@ class TrackerNode(Node):
             raise ValueError(f"preview distance must be positive, got {info.preview_distance_m}")
         limit = self._params["max_lateral_deviation_m"]
         if abs(info.lateral_deviation_m) > limit:
-            raise ValueError(
+            raise TrackingRefusal(
                 f"vehicle {info.lateral_deviation_m:.2f} m off the trajectory "
                 f"(max_lateral_deviation_m {limit})"
             )

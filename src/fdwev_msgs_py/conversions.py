@@ -24,6 +24,12 @@ def steering_command_rear(msg: Any) -> tuple[float, str]:
     return float(getattr(msg, "rear_wheel_angle_rad", 0.0)), str(getattr(msg, "steering_mode", ""))
 
 
+def steering_command_refusal(msg: Any) -> str:
+    """The tracker's reason for refusing to command a SteeringCommand's step; "" for a command
+    (also for a message decoded from a bag recorded before the field existed)."""
+    return str(getattr(msg, "refusal", ""))
+
+
 def stamp_to_ns(stamp: Time) -> int:
     """A header stamp as integer nanoseconds (exact, for matching stamps across nodes)."""
     return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)

@@ -60,10 +60,13 @@ class RunState(str, Enum):
 #: The counters, by status name on /diagnostics, whose any non-zero value makes a reached goal
 #: :attr:`RunState.GOAL_REACHED_DEGRADED`. The sim's own: steps advanced on a held command and
 #: rejected wheel commands; the chassis': fallback episodes, rejected steering commands, steps the
-#: watchdog answered; the tracker's: rejected trajectories.
+#: watchdog answered, undecodable odometry, steps the tracker refused; the tracker's: rejected
+#: trajectories.
 FAULT_COUNTERS: dict[str, tuple[str, ...]] = {
     contract.SIM_RUN_STATUS: ("command_timeouts", "rejected_commands"),
-    contract.CHASSIS_STATUS: ("fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry"),
+    contract.CHASSIS_STATUS: (
+        "fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry", "tracker_refusals",
+    ),
     contract.TRACKER_STATUS: ("rejected_trajectories",),
 }
 #: The short names of the statuses in :func:`fault_counts`' keys.

@@ -61,6 +61,9 @@ class RunMetrics:
     chassis_rejected_commands: int = 0
     #: Odometry messages the chassis could not decode (a foreign publisher's) and dropped.
     chassis_rejected_odometry: int = 0
+    #: Steps the tracker refused to command (valid inputs it cannot track from, e.g. the car too
+    #: far off the trajectory), answered by the chassis' minimum-risk stop.
+    chassis_tracker_refusals: int = 0
     #: Steps the chassis' watchdog answered because the steering was stale.
     chassis_stale_steps: int = 0
     #: Wheel commands the sim rejected (non-finite, beyond an actuator limit).
@@ -234,6 +237,7 @@ def compute_metrics(
         chassis_fallback_longest_s=float(chassis.get("fallback_longest_s", "0")),
         chassis_rejected_commands=run.faults.get("chassis.rejected_commands", 0),
         chassis_rejected_odometry=run.faults.get("chassis.rejected_odometry", 0),
+        chassis_tracker_refusals=run.faults.get("chassis.tracker_refusals", 0),
         chassis_stale_steps=run.faults.get("chassis.stale_steps", 0),
         sim_rejected_commands=run.faults.get("sim.rejected_commands", 0),
         rejected_trajectories=run.faults.get("tracker.rejected_trajectories", 0),

@@ -20,7 +20,7 @@ import numpy as np
 from fdwev_common import graph_contract as contract
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_msgs_py.bag_types import typestore_for_bag
-from fdwev_msgs_py.conversions import steering_command_rear, trajectory_from_msg
+from fdwev_msgs_py.conversions import steering_command_rear, steering_command_refusal, trajectory_from_msg
 from fdwev_sim.runner import fault_counts
 from fdwev_tools.bag_io import BagError, BagReader
 
@@ -153,6 +153,8 @@ def load_run(bag: str | Path, namespace: str | None = None) -> RunData:
                  msg.reference_speed_mps)
             )
         elif topic is contract.STEERING_CMD:
+            if steering_command_refusal(msg):
+                continue  # a step the tracker refused: no command (the chassis' fallback answered it)
             rear, mode = steering_command_rear(msg)
             steering.append((_stamp_s(msg.header), msg.steering_wheel_angle_rad, msg.target_speed_mps,
                              msg.front_wheel_angle_rad, rear))

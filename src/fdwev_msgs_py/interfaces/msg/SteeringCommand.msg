@@ -23,3 +23,9 @@ float64 rear_wheel_angle_rad
 # controller that knows no modes): front_wheel_angle_rad is the equivalent single-track angle and
 # the chassis steers the rear by its own mode.
 string steering_mode
+# Empty: a command. Otherwise the tracker refuses to command this step although its inputs are
+# valid (the vehicle too far off the trajectory, a stale or missing trajectory, a non-finite
+# controller output) and says why; the angles, curvature and targets are then NaN. The chassis
+# answers such a step at once with its minimum-risk stop (a lockstep sim would otherwise wait for
+# a command that never comes). Empty in bags recorded before this field.
+string refusal
