@@ -203,6 +203,19 @@ def test_a_vehicle_too_far_off_the_trajectory_gets_a_refusal_repeated_on_a_resen
     assert cmd is not None and cmd.refusal == "" and math.isfinite(cmd.front_wheel_angle_rad)
 
 
+def test_a_refused_first_step_gets_its_command_on_the_resend_once_the_trajectory_is_in(rig: Rig) -> None:
+    """The sim re-sends its first step until the chassis answers, and the chassis does not answer
+    a refusal at start-up: a trajectory that reaches the tracker after that step's inputs must
+    turn the re-send into a command (a kept refusal would stall the start for ever)."""
+    tracker = rig.tracker
+    path, tracker._path, tracker._path_error = tracker._path, None, "no trajectory received yet"
+    refusal = rig.refused_step(0, 0.0, -0.2)
+    assert refusal.refusal == "no trajectory received yet"
+    tracker._path = path  # as the latched trajectory's late delivery sets it
+    cmd = rig.step(0, 0.0, -0.2)
+    assert cmd is not None and cmd.refusal == "" and math.isfinite(cmd.front_wheel_angle_rad)
+
+
 @pytest.mark.parametrize("points", ["empty", "one", "non_finite"])
 def test_a_bad_trajectory_keeps_the_last_valid_one_and_says_so(rig: Rig, points: str) -> None:
     rig.step(0, 0.0, -0.2)

@@ -251,7 +251,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
-        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus | None]] = LockstepJoin(
+        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus]] = LockstepJoin(
             ("odometry", "preview")
         )
         self._last_angle = 0.0
@@ -424,8 +424,7 @@ class TrackerNode(Node):
             # Only odometry: the preview node answers the same re-sent step too.
             cmd, status = self._join.reply
             self._cmd_pub.publish(cmd)
-            if status is not None:
-                self._status_pub.publish(status)
+            self._status_pub.publish(status)
             return
         self._try_answer(stamp)
 
@@ -487,8 +486,10 @@ class TrackerNode(Node):
         self._report(odom_msg, None)
 
     def _refuse(self, stamp: int, odom_msg: OdometrySample, reason: str) -> None:
-        """Answer the step with a refusal naming ``reason`` (module docstring); a re-sent step
-        gets the same refusal again."""
+        """Answer the step with a refusal naming ``reason`` (module docstring). The refusal is not
+        the step's kept reply: a re-send of the step is looked at again, so a trajectory that
+        arrives after the first odometry (the sim re-sends its first step until the chassis
+        answers, which it does not do for a refusal at start-up) gets the step its command."""
         cmd = SteeringCommand()
         cmd.header.stamp = ns_to_stamp(stamp)
         cmd.header.frame_id = "base_link"
@@ -499,7 +500,6 @@ class TrackerNode(Node):
             cmd.steering_mode = self._steering.mode
         cmd.refusal = reason
         self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
-        self._join.answer(stamp, (cmd, None))
         self._report(odom_msg, reason)
 
     def _tracking_input(
