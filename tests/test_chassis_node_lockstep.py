@@ -135,11 +135,13 @@ def test_nan_command_holds_the_steering_brakes_and_is_counted(ros_graph) -> None
                          what="35 rejected commands counted")
 
 
-def test_a_refused_step_is_answered_at_once_by_the_minimum_risk_stop_and_counted(ros_graph) -> None:
+def test_a_refused_step_is_answered_by_the_minimum_risk_stop_from_its_own_inputs_and_counted(
+    ros_graph,
+) -> None:
     """The tracker refuses (valid inputs, e.g. the car 5 m off the trajectory): each refused step
-    gets its wheel command at once (a lockstep sim must not wait for ever), steering held and
-    braking, counted as tracker_refusals, not as rejected commands; a re-sent step is answered
-    by the same command."""
+    gets its wheel command (a lockstep sim must not wait for ever), once the step's odometry and
+    wheel states are in, steering held and braking, counted as tracker_refusals, not as rejected
+    commands; a re-sent step is answered by the same command."""
     driver = Driver(ros_graph)
     for k in range(5):
         valid = driver.step(k)
@@ -153,8 +155,14 @@ def test_a_refused_step_is_answered_at_once_by_the_minimum_risk_stop_and_counted
     driver.steer(START_NS + 19 * PERIOD_NS, angle=math.nan, speed=math.nan, accel=math.nan, refusal=reason)
     again = driver.wait_commands(21)
     assert list(again.torque_nm) == list(answer.torque_nm)
-    ros_graph.spin_until(lambda: values_of(driver.diagnostics[-1]).get("tracker_refusals") == "15",
-                         what="15 refusals counted")
+    # The refusal before the step's sensors: answered only once they are in.
+    driver.steer(START_NS + 20 * PERIOD_NS, angle=math.nan, speed=math.nan, accel=math.nan, refusal=reason)
+    ros_graph.spin_for(0.2)
+    assert len(driver.commands) == 21
+    driver.sensors(START_NS + 20 * PERIOD_NS)
+    assert stamp_to_ns(driver.wait_commands(22).header.stamp) == START_NS + 20 * PERIOD_NS
+    ros_graph.spin_until(lambda: values_of(driver.diagnostics[-1]).get("tracker_refusals") == "16",
+                         what="16 refusals counted")
     last = values_of(driver.diagnostics[-1])
     assert last["rejected_commands"] == "0" and last["fallback_episodes"] == "1"
     error = next(d for d in driver.diagnostics if d.level == DiagnosticStatus.ERROR)

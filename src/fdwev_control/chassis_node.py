@@ -20,9 +20,9 @@ stamp is answered by republishing the last WheelCommand, never by recomputing; a
 dropped (one :class:`fdwev_common.lockstep_join.LockstepJoin` over the three inputs).
 
 Bad input: a steering command with a non-finite field (or one for another steering mode) is
-rejected, and the tracker's refusal of a step (``refusal`` set: its inputs were valid, but it
-cannot command from them, e.g. the car too far off the trajectory) is taken; both are answered
-at once by the minimum-risk stop of
+rejected and answered at once, and the tracker's refusal of a step (``refusal`` set: its inputs
+were valid, but it cannot command from them, e.g. the car too far off the trajectory) is answered
+like a command, once the step's odometry and wheel states are in, both by the minimum-risk stop of
 :meth:`fdwev_control.allocation.ChassisAllocator.fallback` (steering held, braking at a share of
 mu g to a standstill, brakes holding). Stale steering (the newest SteeringCommand older than
 ``steering_timeout_s`` of sim time behind an odometry sample the chassis holds in full, i.e. the
@@ -175,13 +175,9 @@ class ChassisNode(Node):
             self.get_logger().info(f"tracker refuses to command: {refusal} (before the first valid "
                                    "command: not answered)", throttle_duration_sec=1.0)
             return
-        if refusal or bad:
-            if refusal:
-                reason = f"tracker refuses to command: {refusal}"
-                self._tracker_refusals += 1
-            else:
-                reason = "non-finite steering command: " + ", ".join(bad)
-                self._rejected_commands += 1
+        if bad:
+            reason = "non-finite steering command: " + ", ".join(bad)
+            self._rejected_commands += 1
             if self._started:
                 answer = self._allocator.fallback(command.stamp_s, reason, self._measurement_at(stamp))
                 self._publish(stamp, answer)
@@ -225,10 +221,16 @@ class ChassisNode(Node):
         inputs = self._join.take(stamp)
         if inputs is None:
             return
-        output = self._allocator.step(
-            _command_from(inputs["steering"]), _measurement_from(inputs["odometry"], inputs["wheel_states"])
-        )
-        self._started = True
+        measurement = _measurement_from(inputs["odometry"], inputs["wheel_states"])
+        refusal = steering_command_refusal(inputs["steering"])
+        if refusal:
+            # With the step's own measurement, as any command: the same answer whatever the order.
+            self._tracker_refusals += 1
+            reason = f"tracker refuses to command: {refusal}"
+            output = self._allocator.fallback(stamp / _NS, reason, measurement)
+        else:
+            output = self._allocator.step(_command_from(inputs["steering"]), measurement)
+            self._started = True
         self._publish(stamp, output)
 
     def _check_stale(self, stamp: int) -> None:

@@ -56,9 +56,10 @@ the step with ``refusal`` naming the reason and NaN values, and the same ERROR s
 usable trajectory yet, a stale trajectory (older than ``trajectory_max_age_s`` behind the
 odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
 the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
-longer describes the situation), or a non-finite controller output. A re-send of that step
-cannot change the answer, so the chassis answers the refusal at once with its minimum-risk stop
-(a lockstep sim would otherwise wait for the step's command for ever). When good input returns
+longer describes the situation), or a non-finite controller output. The chassis answers a
+refused step with its minimum-risk stop (a lockstep sim would otherwise wait for the step's
+command for ever); before its first command, at start-up, it answers none, and the sim's re-send
+of the step is looked at again (a trajectory may have come meanwhile). When good input returns
 the controller is reset to the last command (bumpless) and an OK status is published.
 """
 
