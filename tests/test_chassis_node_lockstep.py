@@ -169,15 +169,22 @@ def test_a_refused_step_is_answered_by_the_minimum_risk_stop_from_its_own_inputs
     assert "tracker refuses to command: vehicle 5.02 m off" in error.message
 
 
-def test_a_refusal_before_the_first_command_is_not_answered_nor_counted(ros_graph) -> None:
+def test_a_refused_first_step_is_answered_with_straight_wheels_braking_and_counted(ros_graph) -> None:
+    """A refusal before any valid command (e.g. the car starts beyond max_lateral_deviation_m):
+    the step is answered all the same, the wheels straight as at the start and the car braking,
+    not coasting; a valid command then takes over within the recovery window."""
     driver = Driver(ros_graph)
     driver.sensors(START_NS)
     driver.steer(START_NS, angle=math.nan, speed=math.nan, accel=math.nan,
-                 refusal="no trajectory received yet")
-    ros_graph.spin_for(0.3)
-    assert driver.commands == []  # start-up: the sim waits, the car stands
-    assert stamp_to_ns(driver.step(1).header.stamp) == START_NS + PERIOD_NS
-    assert all(values_of(d).get("tracker_refusals", "0") == "0" for d in driver.diagnostics)
+                 refusal="vehicle 6.00 m off the trajectory (max_lateral_deviation_m 5.0)")
+    first = driver.wait_commands(1)
+    assert stamp_to_ns(first.header.stamp) == START_NS
+    assert list(first.steering_angle_rad) == [0.0, 0.0, 0.0, 0.0]
+    assert sum(first.torque_nm) < 0.0
+    ros_graph.spin_until(lambda: any(values_of(d).get("tracker_refusals") == "1" for d in driver.diagnostics),
+                         what="the refusal counted")
+    answer = driver.step(1)
+    assert answer.steering_angle_rad[0] > 0.0 and sum(answer.torque_nm) > 0.0  # the command took over
 
 
 def test_the_watchdog_releases_when_the_tracker_comes_back_whatever_the_order(ros_graph) -> None:

@@ -63,12 +63,14 @@ def _run_data(faults: dict[str, int], chassis: dict[str, str]) -> RunData:
 def test_metrics_count_the_fallbacks_and_report_the_degraded_outcome() -> None:
     chassis = {"fallback_episodes": "2", "fallback_total_s": "0.480", "fallback_longest_s": "0.300"}
     faults = {"chassis.fallback_episodes": 2, "chassis.stale_steps": 20, "chassis.rejected_commands": 1,
-              "tracker.rejected_trajectories": 1}
+              "tracker.rejected_trajectories": 1, "chassis.tracker_refusals": 7,
+              "chassis.rejected_odometry": 3}
     metrics = compute_metrics(_run_data(faults, chassis), 30.0)
     assert metrics.run_state == "goal_reached_degraded" and metrics.reached_goal
     assert (metrics.chassis_fallback_episodes, metrics.chassis_stale_steps) == (2, 20)
     assert metrics.chassis_fallback_total_s == pytest.approx(0.48)
     assert metrics.chassis_fallback_longest_s == pytest.approx(0.3)
     assert (metrics.chassis_rejected_commands, metrics.rejected_trajectories) == (1, 1)
+    assert (metrics.chassis_tracker_refusals, metrics.chassis_rejected_odometry) == (7, 3)
     clean = compute_metrics(_run_data({}, {}), 30.0)
     assert clean.run_state == "goal_reached" and clean.chassis_fallback_episodes == 0

@@ -203,14 +203,14 @@ def test_a_vehicle_too_far_off_the_trajectory_gets_a_refusal_repeated_on_a_resen
     assert cmd is not None and cmd.refusal == "" and math.isfinite(cmd.front_wheel_angle_rad)
 
 
-def test_a_refused_first_step_gets_its_command_on_the_resend_once_the_trajectory_is_in(rig: Rig) -> None:
-    """The sim re-sends its first step until the chassis answers, and the chassis does not answer
-    a refusal at start-up: a trajectory that reaches the tracker after that step's inputs must
-    turn the re-send into a command (a kept refusal would stall the start for ever)."""
+def test_a_first_step_before_the_trajectory_gets_no_answer_and_its_resend_a_command(rig: Rig) -> None:
+    """No trajectory yet is start-up, not a refusal: the tracker stays silent (the sim re-sends
+    its first step until the chassis answers), and once the latched trajectory is in, the
+    re-sent step gets its command."""
     tracker = rig.tracker
     path, tracker._path, tracker._path_error = tracker._path, None, "no trajectory received yet"
-    refusal = rig.refused_step(0, 0.0, -0.2)
-    assert refusal.refusal == "no trajectory received yet"
+    rig.step(0, 0.0, -0.2, expect_command=False)
+    assert "no command: no trajectory received yet" in rig.diagnostics[-1]
     tracker._path = path  # as the latched trajectory's late delivery sets it
     cmd = rig.step(0, 0.0, -0.2)
     assert cmd is not None and cmd.refusal == "" and math.isfinite(cmd.front_wheel_angle_rad)

@@ -758,7 +758,8 @@ class ChassisAllocator:
         """The minimum-risk stop for a bad, stale or unfollowable command.
 
         The steering holds the last valid command's geometry (the chassis has no path of its own,
-        and the tracker, which has one, is what fell silent), and the speed loop follows a ramp
+        and the tracker, which has one, is what fell silent; before any valid command, the
+        start's straight wheels), and the speed loop follows a ramp
         from the speed at the episode's start down to zero at :attr:`fallback_deceleration_mps2`
         (a share of mu g: within the adhesion). At a standstill every wheel is braked with the
         torque of that deceleration, which the plant holds without reversing. ``measurement``:
@@ -766,8 +767,10 @@ class ChassisAllocator:
         """
         usable = measurement is not None and not invalid_fields(_NO_COMMAND, measurement)
         measurement = measurement if usable else self._last_measurement
-        if self._last_command is None or measurement is None or not math.isfinite(stamp_s):
+        if measurement is None or not math.isfinite(stamp_s):
             return self._without_history(stamp_s, reason)
+        # Before any valid command the wheels hold the start's straight geometry.
+        held = self._last_command if self._last_command is not None else _NO_COMMAND
         if self._episode is None:
             self._episode = (stamp_s, max(measurement.speed_mps, 0.0))
             self.speed.reset()
@@ -777,7 +780,7 @@ class ChassisAllocator:
         if ramp_speed == 0.0 and abs(measurement.speed_mps) <= self.config.standstill_speed_mps:
             return self._standstill_hold(stamp_s, reason, deceleration)
         braking = dataclasses.replace(
-            self._last_command,
+            held,
             stamp_s=stamp_s,
             target_speed_mps=ramp_speed,
             target_acceleration_mps2=-deceleration if ramp_speed > 0.0 else 0.0,
@@ -807,7 +810,7 @@ class ChassisAllocator:
         return output
 
     def _without_history(self, stamp_s: float, reason: str) -> ChassisOutput:
-        """No valid command or measurement yet: straight wheels, no torque."""
+        """No measurement yet (nothing to brake from): straight wheels, no torque."""
         output = ChassisOutput(
             stamp_s=stamp_s,
             steering_angle_rad=(0.0, 0.0, 0.0, 0.0),

@@ -22,7 +22,8 @@ dropped (one :class:`fdwev_common.lockstep_join.LockstepJoin` over the three inp
 Bad input: a steering command with a non-finite field (or one for another steering mode) is
 rejected and answered at once, and the tracker's refusal of a step (``refusal`` set: its inputs
 were valid, but it cannot command from them, e.g. the car too far off the trajectory) is answered
-like a command, once the step's odometry and wheel states are in, both by the minimum-risk stop of
+like a command, once the step's odometry and wheel states are in (also the first step: then the
+wheels stay straight), both by the minimum-risk stop of
 :meth:`fdwev_control.allocation.ChassisAllocator.fallback` (steering held, braking at a share of
 mu g to a standstill, brakes holding). Stale steering (the newest SteeringCommand older than
 ``steering_timeout_s`` of sim time behind an odometry sample the chassis holds in full, i.e. the
@@ -32,8 +33,8 @@ watchdog has answered already: the next step waits for the tracker again, whatev
 messages came in, and its command takes over (within ``recovery_window_s`` while rolling, else
 after the standstill). Fallback episodes, their total and longest duration, rejected commands,
 stale steps, late commands and the tracker's refusals are counted on ``/diagnostics`` (ERROR
-while a fallback answers). No command is published before the first valid SteeringCommand
-(start-up; a refusal then is logged, not counted).
+while a fallback answers). No command is published before the tracker's first command or refusal
+(start-up).
 """
 
 from __future__ import annotations
@@ -116,7 +117,7 @@ class ChassisNode(Node):
         self._rejected_odometry = 0  # undecodable odometry messages (a foreign publisher's)
         self._tracker_refusals = 0  # steps the tracker refused to command, answered by the fallback
         self._fallback_steps = 0
-        self._diag_counts: tuple[int, ...] = (0, 0, 0)
+        self._diag_counts: tuple[int, ...] = ()
         self._diag_limits: tuple[str, ...] = ()
         self._diag_stamp_ns: int | None = None
         self._newest_odometry_ns = 0
@@ -169,11 +170,6 @@ class ChassisNode(Node):
                 f"{self._join.answered_ns / _NS:.3f} s was answered; ignored",
                 throttle_duration_sec=1.0,
             )
-            return
-        if refusal and not self._started:
-            # Start-up (e.g. no trajectory yet): the sim waits, the car stands; not a fault.
-            self.get_logger().info(f"tracker refuses to command: {refusal} (before the first valid "
-                                   "command: not answered)", throttle_duration_sec=1.0)
             return
         if bad:
             reason = "non-finite steering command: " + ", ".join(bad)
@@ -230,7 +226,7 @@ class ChassisNode(Node):
             output = self._allocator.fallback(stamp / _NS, reason, measurement)
         else:
             output = self._allocator.step(_command_from(inputs["steering"]), measurement)
-            self._started = True
+        self._started = True
         self._publish(stamp, output)
 
     def _check_stale(self, stamp: int) -> None:

@@ -50,17 +50,17 @@ valid one: the node keeps driving the last valid trajectory and says so in an ER
 ``/diagnostics`` (``rejected_trajectories`` counts them).
 Bad input gets no command (nothing is computed from garbage) and an ERROR status on
 ``/diagnostics`` naming the reason: odometry with non-finite fields or a non-finite PreviewState
-(in lockstep the sim re-sends the step, and a foreign message's garbage heals with the re-send).
+(in lockstep the sim re-sends the step, and a foreign message's garbage heals with the re-send),
+or no usable trajectory yet (start-up: the re-send waits for the planner's latched trajectory).
 Valid input the tracker cannot command from gets an explicit *refusal*, a SteeringCommand of
-the step with ``refusal`` naming the reason and NaN values, and the same ERROR status: no
-usable trajectory yet, a stale trajectory (older than ``trajectory_max_age_s`` behind the
-odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
-the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
-longer describes the situation), or a non-finite controller output. The chassis answers a
-refused step with its minimum-risk stop (a lockstep sim would otherwise wait for the step's
-command for ever); before its first command, at start-up, it answers none, and the sim's re-send
-of the step is looked at again (a trajectory may have come meanwhile). When good input returns
-the controller is reset to the last command (bumpless) and an OK status is published.
+the step with ``refusal`` naming the reason and NaN values, and the same ERROR status: a stale
+trajectory (older than ``trajectory_max_age_s`` behind the odometry stamp, when that is > 0; the
+planner publishes once, latched, so the default 0 disables the age check), a vehicle farther
+than ``max_lateral_deviation_m`` from the trajectory (it no longer describes the situation), or
+a non-finite controller output. The refusal is the step's reply, like a command (a re-send gets
+it again, nothing recomputed), and the chassis answers it with its minimum-risk stop (a lockstep
+sim would otherwise wait for the step's command for ever). When good input returns the
+controller is reset to the last command (bumpless) and an OK status is published.
 """
 
 
@@ -159,7 +159,8 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
         ParamSpec(
             "max_lateral_deviation_m",
             5.0,
-            "no command while the vehicle is farther than this from the trajectory",
+            "the tracker refuses to command (the chassis stops the car) while the vehicle is farther "
+            "than this from the trajectory",
             0.1,
             1000.0,
             unit="m",
@@ -252,7 +253,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
-        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus]] = LockstepJoin(
+        self._join: LockstepJoin[tuple[SteeringCommand, ControllerStatus | None]] = LockstepJoin(
             ("odometry", "preview")
         )
         self._last_angle = 0.0
@@ -425,7 +426,8 @@ class TrackerNode(Node):
             # Only odometry: the preview node answers the same re-sent step too.
             cmd, status = self._join.reply
             self._cmd_pub.publish(cmd)
-            self._status_pub.publish(status)
+            if status is not None:  # None: a refusal, the controller did not run
+                self._status_pub.publish(status)
             return
         self._try_answer(stamp)
 
@@ -487,10 +489,8 @@ class TrackerNode(Node):
         self._report(odom_msg, None)
 
     def _refuse(self, stamp: int, odom_msg: OdometrySample, reason: str) -> None:
-        """Answer the step with a refusal naming ``reason`` (module docstring). The refusal is not
-        the step's kept reply: a re-send of the step is looked at again, so a trajectory that
-        arrives after the first odometry (the sim re-sends its first step until the chassis
-        answers, which it does not do for a refusal at start-up) gets the step its command."""
+        """Answer the step with a refusal naming ``reason`` (module docstring), kept as the
+        step's reply like a command: a re-sent step gets the same refusal, nothing recomputed."""
         cmd = SteeringCommand()
         cmd.header.stamp = ns_to_stamp(stamp)
         cmd.header.frame_id = "base_link"
@@ -501,6 +501,7 @@ class TrackerNode(Node):
             cmd.steering_mode = self._steering.mode
         cmd.refusal = reason
         self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
+        self._join.answer(stamp, (cmd, None))
         self._report(odom_msg, reason)
 
     def _tracking_input(
@@ -512,7 +513,7 @@ class TrackerNode(Node):
         if self._steering is None:
             raise ValueError(self._steering_error)
         if self._path is None:
-            raise TrackingRefusal(self._path_error)
+            raise ValueError(self._path_error)  # start-up: the re-send waits for the latched plan
         max_age = self._params["trajectory_max_age_s"]
         age_s = (stamp - self._path_stamp_ns) / _NS
         if max_age > 0.0 and age_s > max_age:

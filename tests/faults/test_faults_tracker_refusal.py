@@ -34,8 +34,15 @@ def test_refused_steps_stop_the_car_and_end_the_lockstep_run_in_sim_time_determi
     first = _refused_run(tmp_path / "first")
     assert first.state == "timeout", first.message  # in sim time, not wall_timeout
     assert first.values["contacts"] == "0"
-    assert "chassis.tracker_refusals" in first.message and "chassis.fallback_episodes 1" in first.message
+    faults = _fault_counts(first.message)
+    assert faults["chassis.fallback_episodes"] == 1 and faults["chassis.tracker_refusals"] > 0, faults
     again = _refused_run(tmp_path / "again")
     for key in ("sim_time_s", "steps", "min_clearance_m", "distance_to_goal_m"):
         assert again.values[key] == first.values[key], key
-    assert again.message.split("faults:")[1].split("(")[0] == first.message.split("faults:")[1].split("(")[0]
+    assert _fault_counts(again.message) == faults
+
+
+def _fault_counts(message: str) -> dict[str, int]:
+    """The launcher's final line's ``faults: name count, ...`` as a dict."""
+    listed = message.split("faults:")[1].split("(")[0]
+    return {name: int(count) for name, count in (item.split() for item in listed.split(","))}
