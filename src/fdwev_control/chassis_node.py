@@ -23,7 +23,10 @@ stamp is answered by republishing the last WheelCommand, never by recomputing; a
 dropped (one :class:`fdwev_common.lockstep_join.LockstepJoin` over the three inputs).
 
 Bad input: a steering command with a non-finite field (or one for another steering mode) is
-rejected and answered at once by the minimum-risk stop of
+rejected and answered at once, and the tracker's refusal of a step (``refusal`` set: its inputs
+were valid, but it cannot command from them, e.g. the car too far off the trajectory) is answered
+like a command, once the step's odometry and wheel states are in (also the first step: then the
+wheels stay straight), both by the minimum-risk stop of
 :meth:`fdwev_control.allocation.ChassisAllocator.fallback` (steering held, braking at a share of
 mu g to a standstill, brakes holding). Stale steering (the newest SteeringCommand older than
 ``steering_timeout_s`` of sim time behind an odometry sample the chassis holds in full, i.e. the
@@ -32,8 +35,9 @@ odometry sample. Every command that arrives counts as a sign of life, also one f
 watchdog has answered already: the next step waits for the tracker again, whatever order the
 messages came in, and its command takes over (within ``recovery_window_s`` while rolling, else
 after the standstill). Fallback episodes, their total and longest duration, rejected commands,
-stale steps and late commands are counted on ``/diagnostics`` (ERROR while a fallback answers).
-No command is published before the first valid SteeringCommand (start-up).
+stale steps, late commands and the tracker's refusals are counted on ``/diagnostics`` (ERROR
+while a fallback answers). No command is published before the tracker's first command or refusal
+(start-up).
 """
 
 from __future__ import annotations
@@ -56,7 +60,13 @@ from fdwev_control.allocation import (
     ChassisOutput,
     invalid_fields,
 )
-from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, steering_command_rear, wheel_command_to_msg
+from fdwev_msgs_py.conversions import (
+    ns_to_stamp,
+    stamp_to_ns,
+    steering_command_rear,
+    steering_command_refusal,
+    wheel_command_to_msg,
+)
 from fdwev_node import topics
 from fdwev_node.cdr import CdrDecoder, CdrTemplate, decode_or_report
 from fdwev_node.diagnostics import diagnostic
@@ -115,8 +125,9 @@ class ChassisNode(Node):
         self._stale_steps = 0
         self._rejected_odometry = 0  # undecodable odometry messages (a foreign publisher's)
         self._rejected_wheel_states = 0  # undecodable wheel states (a foreign publisher's)
+        self._tracker_refusals = 0  # steps the tracker refused to command, answered by the fallback
         self._fallback_steps = 0
-        self._diag_counts: tuple[int, ...] = (0, 0, 0)
+        self._diag_counts: tuple[int, ...] = ()
         self._diag_limits: tuple[str, ...] = ()
         self._diag_stamp_ns: int | None = None
         self._newest_odometry_ns = 0
@@ -153,10 +164,12 @@ class ChassisNode(Node):
             self._rejected_commands += 1  # dropped unanswered: it names no step
             return
         stamp = stamp_to_ns(msg.header.stamp)
+        refusal = steering_command_refusal(msg)
         command = _command_from(msg)
-        bad = invalid_fields(command)
+        bad = [] if refusal else invalid_fields(command)
         if not bad and (self._newest_steering_ns is None or stamp > self._newest_steering_ns):
-            # A sign of life even when its step was answered already (the watchdog must release).
+            # A sign of life even when its step was answered already (the watchdog must release),
+            # also a refusal: the tracker answers, so the refusal (not the watchdog) answers its step.
             self._newest_steering_ns = stamp
         arrival = self._join.arrival(stamp)
         if arrival is Arrival.REPEATED:
@@ -222,9 +235,15 @@ class ChassisNode(Node):
         inputs = self._join.take(stamp)
         if inputs is None:
             return
-        output = self._allocator.step(
-            _command_from(inputs["steering"]), _measurement_from(inputs["odometry"], inputs["wheel_states"])
-        )
+        measurement = _measurement_from(inputs["odometry"], inputs["wheel_states"])
+        refusal = steering_command_refusal(inputs["steering"])
+        if refusal:
+            # With the step's own measurement, as any command: the same answer whatever the order.
+            self._tracker_refusals += 1
+            reason = f"tracker refuses to command: {refusal}"
+            output = self._allocator.fallback(stamp / _NS, reason, measurement)
+        else:
+            output = self._allocator.step(_command_from(inputs["steering"]), measurement)
         self._started = True
         self._publish(stamp, output)
 
@@ -270,7 +289,7 @@ class ChassisNode(Node):
         previous, self._diag_limits = self._diag_limits, limits
         record = self._allocator.fallback_record()
         counts = (record.episodes, self._rejected_commands, self._late_commands, self._rejected_odometry,
-                  self._rejected_wheel_states)
+                  self._rejected_wheel_states, self._tracker_refusals)
         counts_changed, self._diag_counts = counts != self._diag_counts, counts
         if counts_changed:
             due = True
@@ -310,6 +329,7 @@ class ChassisNode(Node):
             "stale_steps": str(self._stale_steps),
             "rejected_odometry": str(self._rejected_odometry),
             "rejected_wheel_states": str(self._rejected_wheel_states),
+            "tracker_refusals": str(self._tracker_refusals),
             "late_commands": str(self._late_commands),
         }
         self._diag_pub.publish(

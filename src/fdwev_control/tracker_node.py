@@ -49,15 +49,22 @@ A trajectory that cannot be used (empty, non-finite, fewer than 2 usable points)
 valid one: the node keeps driving the last valid trajectory and says so in an ERROR status on
 ``/diagnostics`` (``rejected_trajectories`` counts them).
 Bad input gets no command (nothing is computed from garbage) and an ERROR status on
-``/diagnostics`` naming the reason: odometry with non-finite fields, no usable trajectory yet, a
-stale trajectory (older than ``trajectory_max_age_s`` behind the
-odometry stamp, when that is > 0; the planner publishes once, latched, so the default 0 disables
-the age check), a vehicle farther than ``max_lateral_deviation_m`` from the trajectory (it no
-longer describes the situation), a non-finite PreviewState, or bytes on ``vehicle/odom`` or
-``control/preview`` that are no such message (both are subscribed raw and decoded here,
-:mod:`fdwev_node.odometry`, :mod:`fdwev_node.cdr`). When good input returns the
+``/diagnostics`` naming the reason: odometry with non-finite fields or a non-finite PreviewState,
+or bytes on ``vehicle/odom`` or ``control/preview`` that are no such message (both are subscribed
+raw and decoded here, :mod:`fdwev_node.odometry`, :mod:`fdwev_node.cdr`) (in lockstep the sim
+re-sends the step, and a foreign message's garbage heals with the re-send),
+or no usable trajectory yet (start-up: the re-send waits for the planner's latched trajectory).
+Valid input the tracker cannot command from gets an explicit *refusal*, a SteeringCommand of
+the step with ``refusal`` naming the reason and NaN values, and the same ERROR status: a stale
+trajectory (older than ``trajectory_max_age_s`` behind the odometry stamp, when that is > 0; the
+planner publishes once, latched, so the default 0 disables the age check), a vehicle farther
+than ``max_lateral_deviation_m`` from the trajectory (it no longer describes the situation), or
+a non-finite controller output. The refusal is the step's reply, like a command (a re-send gets
+it again, nothing recomputed), and the chassis answers it with its minimum-risk stop (a lockstep
+sim would otherwise wait for the step's command for ever). When good input returns the
 controller is reset to the last command (bumpless) and an OK status is published.
 """
+
 
 from __future__ import annotations
 
@@ -120,6 +127,11 @@ _STEERING_COMMAND = CdrTemplates(_steering_command, [
     "curvature_1pm", "target_speed_mps", "target_acceleration_mps2", "rear_wheel_angle_rad",
 ])
 
+
+class TrackingRefusal(ValueError):
+    """Valid inputs the tracker cannot command from (module docstring): answered by a refusal."""
+
+
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
     "mpc": ControllerPlugin(mpc_controller.MpcTracker, mpc_controller.MpcConfig),
@@ -165,7 +177,8 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
         ParamSpec(
             "max_lateral_deviation_m",
             5.0,
-            "no command while the vehicle is farther than this from the trajectory",
+            "the tracker refuses to command (the chassis stops the car) while the vehicle is farther "
+            "than this from the trajectory",
             0.1,
             1000.0,
             unit="m",
@@ -258,7 +271,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
-        self._join: LockstepJoin[tuple[bytes, ControllerStatus]] = LockstepJoin(
+        self._join: LockstepJoin[tuple[bytes | SteeringCommand, ControllerStatus | None]] = LockstepJoin(
             ("odometry", "preview")
         )
         self._last_angle = 0.0
@@ -430,7 +443,8 @@ class TrackerNode(Node):
             # Only odometry: the preview node answers the same re-sent step too.
             cmd, status = self._join.reply
             self._cmd_pub.publish(cmd)
-            self._status_pub.publish(status)
+            if status is not None:  # None: a refusal, the controller did not run
+                self._status_pub.publish(status)
             return
         self._try_answer(stamp)
 
@@ -457,6 +471,9 @@ class TrackerNode(Node):
         odom_msg, preview_msg = inputs["odometry"], inputs["preview"]
         try:
             inp = self._tracking_input(stamp, odom_msg, preview_msg)
+        except TrackingRefusal as exc:
+            self._refuse(stamp, odom_msg, str(exc))
+            return
         except ValueError as exc:
             self._report(odom_msg, str(exc))
             return
@@ -466,7 +483,7 @@ class TrackerNode(Node):
         out = self._controller.step(inp)
         solve_ms = 1e3 * (time.perf_counter() - start)  # reported only, never used to decide
         if not math.isfinite(out.front_wheel_angle_rad) or not math.isfinite(out.curvature_1pm):
-            self._report(odom_msg, f"controller {self._controller_name} returned a non-finite command")
+            self._refuse(stamp, odom_msg, f"controller {self._controller_name} returned a non-finite command")
             return
         angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
         with_mode = self._mode_aware and self._steering is not None
@@ -493,19 +510,36 @@ class TrackerNode(Node):
         self._last_angle, self._last_cmd_ns = angle, stamp
         self._report(odom_msg, None)
 
+    def _refuse(self, stamp: int, odom_msg: OdometrySample, reason: str) -> None:
+        """Answer the step with a refusal naming ``reason`` (module docstring), kept as the
+        step's reply like a command: a re-sent step gets the same refusal, nothing recomputed."""
+        cmd = SteeringCommand()
+        cmd.header.stamp = ns_to_stamp(stamp)
+        cmd.header.frame_id = "base_link"
+        cmd.front_wheel_angle_rad = cmd.steering_wheel_angle_rad = cmd.curvature_1pm = math.nan
+        cmd.target_speed_mps = cmd.target_acceleration_mps2 = cmd.rear_wheel_angle_rad = math.nan
+        cmd.controller = self._controller_name
+        if self._mode_aware and self._steering is not None:
+            cmd.steering_mode = self._steering.mode
+        cmd.refusal = reason
+        self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
+        self._join.answer(stamp, (cmd, None))
+        self._report(odom_msg, reason)
+
     def _tracking_input(
         self, stamp: int, odom_msg: OdometrySample, preview_msg: PreviewState
     ) -> TrackingInput:
-        """The controller's input, or ValueError naming what is wrong with the inputs."""
+        """The controller's input, or ValueError naming what is wrong with the inputs
+        (TrackingRefusal where they are valid but cannot be tracked)."""
         odom = planar_odometry(odom_msg)
         if self._steering is None:
             raise ValueError(self._steering_error)
         if self._path is None:
-            raise ValueError(self._path_error)
+            raise ValueError(self._path_error)  # start-up: the re-send waits for the latched plan
         max_age = self._params["trajectory_max_age_s"]
         age_s = (stamp - self._path_stamp_ns) / _NS
         if max_age > 0.0 and age_s > max_age:
-            raise ValueError(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
+            raise TrackingRefusal(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
         info = PreviewInfo(**{f: float(getattr(preview_msg, f)) for f in PreviewInfo.__dataclass_fields__})
         bad = [f for f, v in info.__dict__.items() if not math.isfinite(v)]
         if bad:
@@ -514,7 +548,7 @@ class TrackerNode(Node):
             raise ValueError(f"preview distance must be positive, got {info.preview_distance_m}")
         limit = self._params["max_lateral_deviation_m"]
         if abs(info.lateral_deviation_m) > limit:
-            raise ValueError(
+            raise TrackingRefusal(
                 f"vehicle {info.lateral_deviation_m:.2f} m off the trajectory "
                 f"(max_lateral_deviation_m {limit})"
             )

@@ -63,6 +63,9 @@ class RunMetrics:
     chassis_rejected_odometry: int = 0
     #: Wheel states the chassis could not decode (a foreign publisher's) and dropped.
     chassis_rejected_wheel_states: int = 0
+    #: Steps the tracker refused to command (valid inputs it cannot track from, e.g. the car too
+    #: far off the trajectory), answered by the chassis' minimum-risk stop.
+    chassis_tracker_refusals: int = 0
     #: Steps the chassis' watchdog answered because the steering was stale.
     chassis_stale_steps: int = 0
     #: Wheel commands the sim rejected (non-finite, beyond an actuator limit, undecodable).
@@ -237,6 +240,7 @@ def compute_metrics(
         chassis_rejected_commands=run.faults.get("chassis.rejected_commands", 0),
         chassis_rejected_odometry=run.faults.get("chassis.rejected_odometry", 0),
         chassis_rejected_wheel_states=run.faults.get("chassis.rejected_wheel_states", 0),
+        chassis_tracker_refusals=run.faults.get("chassis.tracker_refusals", 0),
         chassis_stale_steps=run.faults.get("chassis.stale_steps", 0),
         sim_rejected_commands=run.faults.get("sim.rejected_commands", 0),
         rejected_trajectories=run.faults.get("tracker.rejected_trajectories", 0),
