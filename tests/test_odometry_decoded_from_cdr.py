@@ -68,7 +68,7 @@ def test_non_finite_fields_are_named_by_the_planar_odometry() -> None:
     (b"\x00\x01\x00\x00" + bytes(6), "a 10-byte message is no nav_msgs/Odometry"),
     (serialize_message(_odometry("odom", "base_link"))[:100], "too short for the nav_msgs/Odometry"),
     (b"\x00\x01\x00\x00\xff\xff\xff\xff" + bytes(600), "no valid time"),
-])
+], ids=["empty", "xcdr2", "ten_bytes", "cut_short", "negative_stamp"])  # rclpy's padding bytes vary
 def test_bytes_that_are_no_odometry_are_refused_with_a_reason(data: bytes, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):
         OdometrySample.from_cdr(data)
