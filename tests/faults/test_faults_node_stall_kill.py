@@ -31,8 +31,8 @@ def _run_with_fault(tmp_path: Path, realtime: bool, fault) -> tuple[RunResult, f
     and the wall time from the fault to the result."""
     # Realtime on the park: long enough in wall time that the fault lands mid-run even when the
     # launcher's status reader joins the graph seconds late.
-    run = GraphRun("park" if realtime else SHORT, "cc", 30.0, tmp_path, realtime=realtime, record=False,
-                   wall_timeout_s=120.0)
+    scenario = "park" if realtime else SHORT
+    run = GraphRun(scenario, "cc", 30.0, tmp_path, realtime=realtime, record=False, wall_timeout_s=120.0)
     faulted_at = None
     result = None
     try:
@@ -41,7 +41,11 @@ def _run_with_fault(tmp_path: Path, realtime: bool, fault) -> tuple[RunResult, f
             # second of wall time, sooner than discovery may match the launcher's status reader
             # to the sim; and in lockstep every moment is alike (the sim waits for each step), so
             # the fault comes at once, while the graph starts.
-            under_way = not realtime or float(run.watcher.values.get("sim_time_s", "0")) >= FAULT_AT_SIM_S
+            # This run's own status (the scenario and mode it names): a status of the session's
+            # previous graph, still in flight on the shared domain, must not place the fault.
+            values = run.watcher.values
+            own = values.get("scenario") == scenario and values.get("mode") == "realtime"
+            under_way = not realtime or (own and float(values.get("sim_time_s", "0")) >= FAULT_AT_SIM_S)
             if faulted_at is None and under_way:
                 tracker = next(proc for name, proc in run.supervisor.children if name == "tracker")
                 faulted_at = time.monotonic()
