@@ -10,16 +10,18 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fdwev_msgs.msg import WheelCommand, WheelStates
+from fdwev_msgs.msg import PreviewState, WheelCommand, WheelStates
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
+from fdwev_control.tracker_node import STEERING_COMMAND_FIELDS, steering_command_template
 from fdwev_msgs_py.bag_types import fdwev_typestore
-from fdwev_node.cdr import CdrTemplate
+from fdwev_node.cdr import MAX_TEMPLATES, CdrTemplate, CdrTemplates
 
 STAMP = ["header.stamp.sec", "header.stamp.nanosec"]
 
@@ -55,6 +57,14 @@ CASES = {
     "WheelCommand": (WheelCommand(), [*STAMP, "steering_angle_rad", "torque_nm"]),
     "TFMessage": (_tf(), [f"transforms[{i}].{f}" for i in range(3)
                           for f in (*STAMP, "transform.translation.x", "transform.rotation.w")]),
+    # The tracker's templates, one per controller name and mode: every string length moves the
+    # alignment of the doubles after it.
+    **{f"SteeringCommand-{name or 'none'}-{mode or 'none'}": (steering_command_template(name, mode),
+                                                              STEERING_COMMAND_FIELDS)
+       for name in ("", "cc", "mpc", "plugin7", "a_longer_name") for mode in ("", "front", "four_wheel")},
+    **{f"PreviewState-{frame or 'none'}": (PreviewState(header=Header(frame_id=frame)),
+                                           [*STAMP, "lateral_deviation_m", "preview_time_s"])
+       for frame in ("", "map", "odom_x")},
 }
 _INT_RANGES = {"I": (0, 2**32 - 1), "i": (-2**31, 2**31 - 1)}
 
@@ -114,3 +124,14 @@ def test_a_field_the_template_does_not_have_or_a_wrong_value_count_is_refused() 
         CdrTemplate(Clock(), ["header.stamp.secs"])
     with pytest.raises(ValueError, match="1 values for the template's 2"):
         CdrTemplate(Clock(), ["clock.sec", "clock.nanosec"]).encode(1)
+
+
+def test_templates_made_from_outside_strings_stay_few_and_still_encode_right() -> None:
+    """A frame id from a foreign trajectory per plan must not grow the preview's cache for ever."""
+    templates = CdrTemplates(lambda frame: PreviewState(header=Header(frame_id=frame)),
+                             [*STAMP, "lateral_deviation_m"])
+    for k in range(3 * MAX_TEMPLATES):
+        data = templates.encode((f"frame{k}",), 7, 11, 0.25)
+        msg = deserialize_message(data, PreviewState)
+        assert (msg.header.frame_id, msg.header.stamp.sec, msg.lateral_deviation_m) == (f"frame{k}", 7, 0.25)
+    assert len(templates._templates) <= MAX_TEMPLATES

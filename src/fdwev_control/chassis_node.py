@@ -341,7 +341,8 @@ def _mode_fields(config: ChassisConfig) -> tuple[str, float, float]:
     return config.steering_mode, config.four_wheel_ratio_min, config.four_wheel_ratio_max
 
 
-def _command_from(msg: SteeringCommand) -> ChassisCommand:
+def _command_from(msg: Any) -> ChassisCommand:
+    """A SteeringCommand's content (a decoded one: fdwev_node.cdr.CdrDecoder's named tuple)."""
     rear_wheel_angle_rad, steering_mode = steering_command_rear(msg)
     return ChassisCommand(
         stamp_s=stamp_to_ns(msg.header.stamp) / _NS,
@@ -354,7 +355,8 @@ def _command_from(msg: SteeringCommand) -> ChassisCommand:
     )
 
 
-def _measurement_from(odometry: OdometrySample, wheels: WheelStates) -> ChassisMeasurement:
+def _measurement_from(odometry: OdometrySample, wheels: Any) -> ChassisMeasurement:
+    """``wheels``: a decoded WheelStates (fdwev_node.cdr.CdrDecoder's named tuple)."""
     def four(values: Any) -> tuple[float, float, float, float]:
         return tuple(float(v) for v in values)  # type: ignore[return-value]
 

@@ -115,17 +115,19 @@ _NS = 1_000_000_000
 _PREVIEW_STATE = CdrDecoder(PreviewState)
 
 
-def _steering_command(controller: str, steering_mode: str) -> SteeringCommand:
+def steering_command_template(controller: str, steering_mode: str) -> SteeringCommand:
     """The tracker's command with its constant fields: the template of its CDR bytes."""
-    return SteeringCommand(header=Header(frame_id="base_link"), controller=controller,
+    return SteeringCommand(header=Header(frame_id=contract.BASE_FRAME), controller=controller,
                            steering_mode=steering_mode)
 
 
-#: The command as CDR bytes (published as they are: no conversion of a message from Python).
-_STEERING_COMMAND = CdrTemplates(_steering_command, [
+#: The fields the tracker writes per step into the template's bytes.
+STEERING_COMMAND_FIELDS = [
     "header.stamp.sec", "header.stamp.nanosec", "front_wheel_angle_rad", "steering_wheel_angle_rad",
     "curvature_1pm", "target_speed_mps", "target_acceleration_mps2", "rear_wheel_angle_rad",
-])
+]
+#: The command as CDR bytes (published as they are: no conversion of a message from Python).
+_STEERING_COMMAND = CdrTemplates(steering_command_template, STEERING_COMMAND_FIELDS)
 
 
 class TrackingRefusal(ValueError):
@@ -271,6 +273,7 @@ class TrackerNode(Node):
         self._path_stamp_ns = 0
         self._path_error = "no trajectory received yet"
         self._rejected_trajectories = 0
+        self._rejected_inputs = 0  # undecodable odometry or preview bytes (a foreign publisher's)
         self._join: LockstepJoin[tuple[bytes | SteeringCommand, ControllerStatus | None]] = LockstepJoin(
             ("odometry", "preview")
         )
@@ -449,8 +452,11 @@ class TrackerNode(Node):
         self._try_answer(stamp)
 
     def _report_undecodable(self, reason: str) -> None:
-        """An input fault for bytes that are no message of their topic (dropped, never raised)."""
-        self._faults.report(self.get_clock().now().to_msg(), reason, {"controller": self._controller_name})
+        """An input fault for bytes that are no message of their topic (dropped, never raised),
+        counted as ``rejected_inputs`` (a fault counter: the outcome is degraded)."""
+        self._rejected_inputs += 1
+        values = {"controller": self._controller_name, "rejected_inputs": str(self._rejected_inputs)}
+        self._faults.report(self.get_clock().now().to_msg(), reason, values)
 
     def _on_preview(self, data: bytes) -> None:
         msg, reason = decode_or_report(self, _PREVIEW_STATE.decode, data, "preview state")
@@ -496,7 +502,7 @@ class TrackerNode(Node):
         )
         status = ControllerStatus()
         status.header.stamp = ns_to_stamp(stamp)
-        status.header.frame_id = "base_link"
+        status.header.frame_id = contract.BASE_FRAME
         status.controller = self._controller_name
         status.solve_time_ms = solve_ms
         status.solver_status = out.solver_status
@@ -515,7 +521,7 @@ class TrackerNode(Node):
         step's reply like a command: a re-sent step gets the same refusal, nothing recomputed."""
         cmd = SteeringCommand()
         cmd.header.stamp = ns_to_stamp(stamp)
-        cmd.header.frame_id = "base_link"
+        cmd.header.frame_id = contract.BASE_FRAME
         cmd.front_wheel_angle_rad = cmd.steering_wheel_angle_rad = cmd.curvature_1pm = math.nan
         cmd.target_speed_mps = cmd.target_acceleration_mps2 = cmd.rear_wheel_angle_rad = math.nan
         cmd.controller = self._controller_name
@@ -527,7 +533,7 @@ class TrackerNode(Node):
         self._report(odom_msg, reason)
 
     def _tracking_input(
-        self, stamp: int, odom_msg: OdometrySample, preview_msg: PreviewState
+        self, stamp: int, odom_msg: OdometrySample, preview_msg: Any
     ) -> TrackingInput:
         """The controller's input, or ValueError naming what is wrong with the inputs
         (TrackingRefusal where they are valid but cannot be tracked)."""

@@ -97,8 +97,9 @@ def wheel_command_to_msg(steering_angle_rad: np.ndarray, torque_nm: np.ndarray, 
     return msg
 
 
-def wheel_command_arrays(msg: WheelCommand) -> tuple[np.ndarray, np.ndarray]:
-    """(steering angles, torques), each a float array of 4 in WHEEL_ORDER."""
+def wheel_command_arrays(msg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(steering angles, torques), each a float array of 4 in WHEEL_ORDER, of a WheelCommand (a
+    message or a decoded one with the same fields)."""
     return np.array(msg.steering_angle_rad, dtype=float), np.array(msg.torque_nm, dtype=float)
 
 

@@ -215,6 +215,10 @@ class CdrTemplate:
         return bytes(buffer)
 
 
+#: Templates one CdrTemplates keeps (the oldest goes first); a graph uses a handful.
+MAX_TEMPLATES = 16
+
+
 class CdrTemplates:
     """The :class:`CdrTemplate` of one message for each value of its string fields (a frame id, a
     controller's name), built on first use: ``template_message(*strings)`` makes the message with
@@ -228,6 +232,9 @@ class CdrTemplates:
     def encode(self, strings: tuple[str, ...], *values: Any) -> bytes:
         template = self._templates.get(strings)
         if template is None:
+            if len(self._templates) >= MAX_TEMPLATES:
+                # Strings from outside (a trajectory's frame id) must not grow the cache for ever.
+                del self._templates[next(iter(self._templates))]
             template = self._templates[strings] = CdrTemplate(self._make(*strings), self._fields)
         return template.encode(*values)
 

@@ -61,14 +61,14 @@ class RunState(str, Enum):
 #: :attr:`RunState.GOAL_REACHED_DEGRADED`. The sim's own: steps advanced on a held command and
 #: rejected wheel commands; the chassis': fallback episodes, rejected steering commands, steps the
 #: watchdog answered, undecodable odometry, steps the tracker refused; the tracker's: rejected
-#: trajectories.
+#: trajectories, undecodable odometry or preview bytes.
 FAULT_COUNTERS: dict[str, tuple[str, ...]] = {
     contract.SIM_RUN_STATUS: ("command_timeouts", "rejected_commands"),
     contract.CHASSIS_STATUS: (
         "fallback_episodes", "rejected_commands", "stale_steps", "rejected_odometry", "rejected_wheel_states",
         "tracker_refusals",
     ),
-    contract.TRACKER_STATUS: ("rejected_trajectories",),
+    contract.TRACKER_STATUS: ("rejected_trajectories", "rejected_inputs"),
 }
 #: The short names of the statuses in :func:`fault_counts`' keys.
 _FAULT_SOURCES = {contract.SIM_RUN_STATUS: "sim", contract.CHASSIS_STATUS: "chassis",

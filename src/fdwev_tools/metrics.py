@@ -72,6 +72,8 @@ class RunMetrics:
     sim_rejected_commands: int = 0
     #: Trajectories the tracker rejected (kept driving the last valid one).
     rejected_trajectories: int = 0
+    #: Odometry or preview messages the tracker could not decode (a foreign publisher's) and dropped.
+    tracker_rejected_inputs: int = 0
     wall_time_s: float | None = None
     real_time_factor: float | None = None
     #: The run's active model-mismatch overrides (:func:`model_mismatch`); empty: every model
@@ -244,6 +246,7 @@ def compute_metrics(
         chassis_stale_steps=run.faults.get("chassis.stale_steps", 0),
         sim_rejected_commands=run.faults.get("sim.rejected_commands", 0),
         rejected_trajectories=run.faults.get("tracker.rejected_trajectories", 0),
+        tracker_rejected_inputs=run.faults.get("tracker.rejected_inputs", 0),
         wall_time_s=wall_time_s,
         real_time_factor=float(rtf) if rtf is not None else None,
         model_mismatch=model_mismatch(run_params) if run_params is not None else [],

@@ -127,17 +127,18 @@ def test_undecodable_odometry_bytes_are_dropped_and_counted_never_stopping_a_nod
     result, run = _run_with_one_message(tmp_path, contract.ODOM, lambda _stamp_ns: garbage)
     assert result.state == "goal_reached_degraded", result.message
     assert run.watcher.faults.get("chassis.rejected_odometry") == 1, run.watcher.faults
+    assert run.watcher.faults.get("tracker.rejected_inputs") == 1, run.watcher.faults
     assert result.values["contacts"] == "0"
 
 
 #: The per-step inputs read raw through fdwev_node.cdr.CdrDecoder, with the fault counter
 #: (graph-wide name, fdwev_sim.runner.FAULT_COUNTERS) that counts their undecodable bytes; the
-#: tracker reports an undecodable PreviewState as an ERROR input fault on its status instead.
+#: tracker also reports an undecodable PreviewState as an ERROR input fault on its status.
 RAW_INPUTS = {
     contract.WHEEL_STATES.name: (contract.WHEEL_STATES, "chassis.rejected_wheel_states"),
     contract.STEERING_CMD.name: (contract.STEERING_CMD, "chassis.rejected_commands"),
     contract.WHEEL_CMD.name: (contract.WHEEL_CMD, "sim.rejected_commands"),
-    contract.PREVIEW.name: (contract.PREVIEW, None),
+    contract.PREVIEW.name: (contract.PREVIEW, "tracker.rejected_inputs"),
 }
 
 
@@ -154,11 +155,9 @@ def test_undecodable_bytes_on_a_raw_lockstep_input_are_dropped_and_counted(
     statuses: list[Any] = []
     result, run = _run_with_one_message(tmp_path, topic, lambda _stamp_ns: garbage, statuses)
     assert result.values["contacts"] == "0"
-    if counter is None:
-        assert result.state in ("goal_reached", "goal_reached_degraded"), result.message
+    assert result.state == "goal_reached_degraded", result.message
+    assert run.watcher.faults.get(counter) == 1, run.watcher.faults
+    if topic is contract.PREVIEW:
         faults = [s for s in statuses if s.name == contract.TRACKER_STATUS
                   and s.level == DiagnosticStatus.ERROR and "undecodable preview state" in s.message]
         assert len(faults) == 1, [s.message for s in statuses if s.name == contract.TRACKER_STATUS]
-    else:
-        assert result.state == "goal_reached_degraded", result.message
-        assert run.watcher.faults.get(counter) == 1, run.watcher.faults
