@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from fdwev_msgs.msg import PreviewState, SteeringCommand, WheelCommand, WheelStates
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
@@ -32,6 +33,8 @@ def _random_text(rng: random.Random) -> str:
 def random_message(cls: type, rng: random.Random) -> Any:
     """A ``cls`` with every field random (nested messages too)."""
     msg = cls()
+    if cls is Time:  # a valid time (the decoder refuses others: test below)
+        return Time(sec=rng.randrange(0, 2**31), nanosec=rng.randrange(0, 1_000_000_000))
     for name, kind in msg.get_fields_and_field_types().items():
         if kind in ("double", "float"):
             value = rng.uniform(-1e6, 1e6)
@@ -112,6 +115,16 @@ def test_a_string_without_its_nul_or_not_utf8_is_refused() -> None:
     data[frame_end], data[frame_end - 1] = 0, 0xFF
     with pytest.raises(ValueError, match="utf-8"):
         decoder.decode(bytes(data))
+
+
+@pytest.mark.parametrize(("sec", "nanosec"), [(-1, 0), (3, 1_000_000_000), (3, 2**32 - 1)])
+def test_a_stamp_no_time_can_be_is_refused(sec: int, nanosec: int) -> None:
+    """A stamp before 1970, or with a second's nanoseconds or more (it would alias another step's
+    stamp), is refused like any undecodable bytes."""
+    msg = WheelCommand()
+    msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+    with pytest.raises(ValueError, match="no valid time"):
+        CdrDecoder(WheelCommand).decode(serialize_message(msg))
 
 
 def test_a_message_with_a_field_it_cannot_decode_is_refused_when_built() -> None:

@@ -72,6 +72,8 @@ class _LayoutBuilder:
         def build(values: tuple[Any, ...]) -> Any:
             return record(*[get(values) for get in getters])
 
+        if cls.__module__.startswith("builtin_interfaces.") and cls.__name__ == "Time":
+            return _valid_time(build, where)
         return build
 
     def _field(self, slot_type: Any, where: str) -> Callable[[tuple[Any, ...]], Any]:
@@ -116,6 +118,19 @@ class _LayoutBuilder:
         return self.operations
 
 
+def _valid_time(build: Callable[[tuple[Any, ...]], Any], where: str) -> Callable[[tuple[Any, ...]], Any]:
+    """``build`` of a builtin_interfaces/Time that refuses a time no stamp can be (before 1970, or
+    nanoseconds of a second or more, which would alias another step's stamp)."""
+
+    def build_time(values: tuple[Any, ...]) -> Any:
+        time = build(values)
+        if time.sec < 0 or time.nanosec >= 1_000_000_000:
+            raise ValueError(f"{where} {time.sec} s {time.nanosec} ns is no valid time")
+        return time
+
+    return build_time
+
+
 class CdrDecoder:
     """Decodes the CDR bytes of one message class (see the module docstring)."""
 
@@ -132,7 +147,8 @@ class CdrDecoder:
 
     def decode(self, data: bytes) -> Any:
         """The message in ``data``; ValueError for bytes that are not a plain-CDR message of this
-        class (another encapsulation, cut short, a string without its terminating NUL or not UTF-8)."""
+        class (another encapsulation, cut short, a string without its terminating NUL or not UTF-8,
+        a time before 1970 or with a second's nanoseconds or more)."""
         order, body = cdr_body(data)
         operations, length = self._operations[order], self._length[order]
         values: list[Any] = []
