@@ -88,7 +88,8 @@ def run_once(tree: Path, scenario: str, controller: str, speed_kmh: float, out: 
     cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _ONE_RUN, scenario, controller,
            str(speed_kmh), str(out), "1" if single_process else "0"]
     started = time.monotonic()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False,
+                          env=tree_environment(tree))
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0 or not lines:
         tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
@@ -97,6 +98,25 @@ def run_once(tree: Path, scenario: str, controller: str, speed_kmh: float, out: 
     first = figures.pop("first_step_monotonic")
     figures["first_step_s"] = float("nan") if first is None else first - started
     return figures
+
+
+#: Set by the ROS wheels' bootstrap once this process's library path holds its venv's libraries.
+_BOOTSTRAP_DONE = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+
+
+def tree_environment(tree: Path) -> dict[str, str]:
+    """The environment for ``tree``'s Python: for another checkout, without this venv's library
+    path and bootstrap mark, so that its Python loads its own interface libraries (another
+    checkout's messages may have other fields: with this tree's C type support, its messages
+    would not convert)."""
+    env = dict(os.environ)
+    if tree.resolve() == THIS_TREE:
+        return env
+    own = str(THIS_TREE / ".venv")
+    kept = [p for p in env.get("LD_LIBRARY_PATH", "").split(os.pathsep) if p and not p.startswith(own)]
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(kept)
+    env.pop(_BOOTSTRAP_DONE, None)
+    return env
 
 
 def _tree_problem(tree: Path) -> str | None:
