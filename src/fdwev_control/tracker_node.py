@@ -492,13 +492,13 @@ class TrackerNode(Node):
             self._refuse(stamp, odom_msg, f"controller {self._controller_name} returned a non-finite command")
             return
         angle, limits = self._limit(stamp, out.front_wheel_angle_rad)
-        with_mode = self._mode_aware and self._steering is not None
+        mode = self._command_mode()
         sec, nanosec = divmod(stamp, _NS)
         cmd = _STEERING_COMMAND.encode(
-            (self._controller_name, self._steering.mode if with_mode else ""),
+            (self._controller_name, mode),
             sec, nanosec, angle, self._vehicle.chassis.steering_ratio * angle, float(out.curvature_1pm),
             inp.preview.reference_speed_mps, inp.preview.reference_acceleration_mps2,
-            float(out.rear_wheel_angle_rad) if with_mode else 0.0,
+            float(out.rear_wheel_angle_rad) if mode else 0.0,
         )
         status = ControllerStatus()
         status.header.stamp = ns_to_stamp(stamp)
@@ -516,17 +516,17 @@ class TrackerNode(Node):
         self._last_angle, self._last_cmd_ns = angle, stamp
         self._report(odom_msg, None)
 
+    def _command_mode(self) -> str:
+        """The steering mode the commands name ("" for a controller that knows no modes)."""
+        return self._steering.mode if self._mode_aware and self._steering is not None else ""
+
     def _refuse(self, stamp: int, odom_msg: OdometrySample, reason: str) -> None:
         """Answer the step with a refusal naming ``reason`` (module docstring), kept as the
         step's reply like a command: a re-sent step gets the same refusal, nothing recomputed."""
-        cmd = SteeringCommand()
+        cmd = steering_command_template(self._controller_name, self._command_mode())
         cmd.header.stamp = ns_to_stamp(stamp)
-        cmd.header.frame_id = contract.BASE_FRAME
         cmd.front_wheel_angle_rad = cmd.steering_wheel_angle_rad = cmd.curvature_1pm = math.nan
         cmd.target_speed_mps = cmd.target_acceleration_mps2 = cmd.rear_wheel_angle_rad = math.nan
-        cmd.controller = self._controller_name
-        if self._mode_aware and self._steering is not None:
-            cmd.steering_mode = self._steering.mode
         cmd.refusal = reason
         self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
         self._join.answer(stamp, (cmd, None))
