@@ -58,6 +58,9 @@ def test_in_a_namespace_relative_topics_and_the_gate_are_the_namespaces(
     other = node.create_publisher(String, "test/other", 10)
     ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0, what="gate opened")
     assert other.get_subscription_count() == 1
+    # The subscription is matched before the recorder's log line about it reaches its output.
+    ros_graph.spin_until(lambda: "recording /car3/vehicle/odom" in recorder.output(), timeout_s=30.0,
+                         what="the gate's log line")
     log = recorder.output()
     assert log.index("recording /car3/test/other") < log.index("recording /car3/vehicle/odom")
 
