@@ -9,10 +9,13 @@ vehicle is left of the path; ``heading_error_rad`` is vehicle yaw minus path yaw
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from fdwev_common import float_ops
 
 #: How far behind the last match a projection may look [m].
 DEFAULT_SEARCH_BACK_M = 5.0
@@ -22,8 +25,25 @@ DEFAULT_SEARCH_AHEAD_M = 20.0
 
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle (or array) to (-pi, pi]."""
+    if type(angle) is float:
+        # Python's float % is numpy's remainder (fmod, then the divisor's sign): the same bits.
+        return math.pi - (math.pi - angle) % (2.0 * math.pi)
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def _interp(x: float, j: int, xp: list[float], fp: list[float]) -> float:
+    """np.interp(x, xp, fp) for one finite x in [xp[0], xp[-1]] whose bracket is j
+    (xp[j] <= x < xp[j+1], or j the last index), with numpy's own arithmetic."""
+    if j >= len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if value != value:  # as numpy: a NaN one way is tried the other way
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if value != value and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
 
 
 def cumulative_arc_length(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -118,6 +138,10 @@ class ReferencePath:
         self._seg_dx = np.diff(x)
         self._seg_dy = np.diff(y)
         self._seg_len2 = self._seg_dx**2 + self._seg_dy**2
+        # Python copies for sampling one arc length: numpy's per-call cost on scalars is most of
+        # a step's preview otherwise. The arrays are the path's; it is not changed after this.
+        self._lists = {name: getattr(self, name).tolist()
+                       for name in ("s", "x", "y", "yaw", "curvature", "speed", "acceleration")}
 
     @property
     def length_m(self) -> float:
@@ -141,11 +165,18 @@ class ReferencePath:
         }
 
     def point_at(self, arc_length_m: float) -> PathPoint:
-        """The path's state at one arc length (clamped to the ends)."""
-        v = self.sample(arc_length_m)
+        """The path's state at one arc length (clamped to the ends); the numbers of
+        :meth:`sample` at that arc length."""
+        s = float_ops.clip(float(arc_length_m), 0.0, self.length_m)
+        if s != s:
+            return PathPoint(s, s, s, s, s, s, s)
+        v = self._lists
+        xp = v["s"]
+        j = bisect.bisect_right(xp, s) - 1
         return PathPoint(
-            float(v["s"]), float(v["x"]), float(v["y"]), float(wrap_angle(float(v["yaw"]))),
-            float(v["curvature"]), float(v["speed"]), float(v["acceleration"]),
+            s, _interp(s, j, xp, v["x"]), _interp(s, j, xp, v["y"]),
+            wrap_angle(_interp(s, j, xp, v["yaw"])), _interp(s, j, xp, v["curvature"]),
+            _interp(s, j, xp, v["speed"]), _interp(s, j, xp, v["acceleration"]),
         )
 
     # -- projection -------------------------------------------------------------------------------
@@ -218,8 +249,8 @@ class ReferencePath:
         return c * ex + s * ey, -s * ex + c * ey
 
     def _clamped_position(self, arc_length_m: float) -> tuple[float, float]:
-        p = self.sample(arc_length_m)
-        return float(p["x"]), float(p["y"])
+        point = self.point_at(arc_length_m)
+        return point.x_m, point.y_m
 
     def position_at(self, arc_length_m: float) -> tuple[float, float]:
         """Position at an arc length; beyond an end, straight on along the end's tangent.

@@ -78,6 +78,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common import float_ops
 from fdwev_common.lateral_model import STEERING_MODES, LinearBicycle, scheduled_rear_ratio
 from fdwev_common.param_schema import check_config, from_model, tunable
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams
@@ -339,7 +340,7 @@ class SpeedController:
 
     def resistance_force_n(self, speed_mps: float, config: ChassisConfig) -> float:
         """Aero drag plus rolling resistance at ``speed_mps`` (signed like the speed)."""
-        rolling_share = float(np.clip(speed_mps / config.rolling_resistance_fade_speed_mps, -1.0, 1.0))
+        rolling_share = float_ops.clip(speed_mps / config.rolling_resistance_fade_speed_mps, -1.0, 1.0)
         return self._drag_factor * speed_mps * abs(speed_mps) + self._rolling_force * rolling_share
 
     def demand(
@@ -359,13 +360,13 @@ class SpeedController:
         if self._pending_error_mps is not None and dt_s is not None:
             self.integral_mps2 += config.speed_ki_1ps2 * self._pending_error_mps * dt_s
             bound = config.speed_integral_limit_mps2
-            self.integral_mps2 = float(np.clip(self.integral_mps2, -bound, bound))
+            self.integral_mps2 = float_ops.clip(self.integral_mps2, -bound, bound)
         self._pending_error_mps = None
         error = target_speed_mps - speed_mps
         feedback = config.speed_kp_1ps * error + self.integral_mps2
         bound = config.max_feedback_acceleration_mps2
-        clip_sign = float(np.sign(feedback)) if abs(feedback) > bound else 0.0
-        feedback = float(np.clip(feedback, -bound, bound))
+        clip_sign = (1.0 if feedback > 0.0 else -1.0) if abs(feedback) > bound else 0.0
+        feedback = float_ops.clip(feedback, -bound, bound)
         force = (
             self.effective_mass_kg * (target_acceleration_mps2 + feedback)
             + self.resistance_force_n(speed_mps, config)
@@ -391,16 +392,23 @@ def wheel_force_limits_n(
     """
     radius = vehicle.chassis.wheel_radius_m
     motor = vehicle.drive_motor
-    torque_force = np.full(4, motor.torque_limit_nm / radius)
-    speed = np.abs(angular_speed_radps)
-    with np.errstate(divide="ignore"):
-        power_force = np.where(speed > 0.0, motor.power_limit_w / (speed * radius), np.inf)
-    grip = friction_coefficient * np.maximum(normal_load_n, 0.0)
-    friction_force = np.sqrt(np.maximum(grip**2 - lateral_force_n**2, 0.0))
-    candidates = np.vstack([torque_force, power_force, friction_force])
-    binding = np.argmin(candidates, axis=0)
-    names = ("motor_torque_limit", "motor_power_limit", "friction_limit")
-    return candidates.min(axis=0), [names[i] for i in binding]
+    torque_force = motor.torque_limit_nm / radius
+    limits: list[float] = []
+    names: list[str] = []
+    for load, lateral, omega in zip(normal_load_n, lateral_force_n, angular_speed_radps, strict=True):
+        speed = abs(float(omega))
+        power_force = motor.power_limit_w / (speed * radius) if speed > 0.0 else math.inf
+        grip = friction_coefficient * float_ops.maximum(float(load), 0.0)
+        friction_force = math.sqrt(float_ops.maximum(grip * grip - float(lateral) * float(lateral), 0.0))
+        # The first of equal candidates names the limit (as argmin would).
+        limit, name = torque_force, "motor_torque_limit"
+        if power_force < limit:
+            limit, name = power_force, "motor_power_limit"
+        if friction_force < limit:
+            limit, name = friction_force, "friction_limit"
+        limits.append(limit)
+        names.append(name)
+    return np.array(limits), names
 
 
 def distribute_longitudinal_force(
@@ -418,25 +426,30 @@ def distribute_longitudinal_force(
     """
     direction = 1.0 if total_force_n >= 0.0 else -1.0
     need = abs(total_force_n)
-    cosines = np.cos(wheel_angles_rad)
-    loads = np.maximum(normal_load_n, 0.0)
-    magnitude = np.zeros(4)
-    saturated = force_limit_n <= 0.0
+    cosines = [math.cos(float(angle)) for angle in wheel_angles_rad]
+    loads = [float_ops.maximum(float(load), 0.0) for load in normal_load_n]
+    limits = [float(limit) for limit in force_limit_n]
+    wheels = range(len(limits))
+    magnitude = [0.0] * len(limits)
+    saturated = [limit <= 0.0 for limit in limits]
     for _ in range(5):
-        free = ~saturated
-        remaining = need - float(np.sum(magnitude[saturated] * cosines[saturated]))
-        capacity = float(np.sum(loads[free] * cosines[free]))
-        if not free.any() or capacity <= 0.0:
+        free = [i for i in wheels if not saturated[i]]
+        remaining = need - float_ops.total(magnitude[i] * cosines[i] for i in wheels if saturated[i])
+        capacity = float_ops.total(loads[i] * cosines[i] for i in free)
+        if not free or capacity <= 0.0:
             break
         share = max(remaining, 0.0) / capacity
-        magnitude[free] = share * loads[free]
-        over = free & (magnitude > force_limit_n)
-        if not over.any():
+        for i in free:
+            magnitude[i] = share * loads[i]
+        over = [i for i in free if magnitude[i] > limits[i]]
+        if not over:
             break
-        magnitude[over] = force_limit_n[over]
-        saturated |= over
-    magnitude = np.minimum(magnitude, np.maximum(force_limit_n, 0.0))
-    return direction * magnitude, saturated
+        for i in over:
+            magnitude[i] = limits[i]
+            saturated[i] = True
+    forces = [direction * float_ops.minimum(m, float_ops.maximum(limit, 0.0))
+              for m, limit in zip(magnitude, limits, strict=True)]
+    return np.array(forces), np.array(saturated)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -685,7 +698,7 @@ class ChassisAllocator:
             np.asarray(measurement.angular_speed_radps, dtype=float),
         )
         forces, saturated = distribute_longitudinal_force(force, angles, loads, capacity)
-        achieved = float(np.sum(forces * np.cos(angles)))
+        achieved = float_ops.total(float(f) * math.cos(float(a)) for f, a in zip(forces, angles, strict=True))
         for i in np.flatnonzero(saturated):
             limits.append(f"{capacity_names[i]}:{WHEEL_NAMES[i]}")
         unmet = abs(force - achieved) > 1e-6 * max(1.0, abs(force))
@@ -739,7 +752,7 @@ class ChassisAllocator:
         )
         iz = self.vehicle.chassis.yaw_inertia_kgm2
         wanted = iz * cfg.yaw_moment_gain_1ps * (reference_yaw_rate - measurement.yaw_rate_radps)
-        moment = float(np.clip(wanted, -cfg.yaw_moment_limit_nm, cfg.yaw_moment_limit_nm))
+        moment = float_ops.clip(wanted, -cfg.yaw_moment_limit_nm, cfg.yaw_moment_limit_nm)
         # Yaw moment of a unit force along wheel i about the mass centre: x_i sin(d) - y_i cos(d).
         arm = float(np.sum(_YAW_SIDE_SIGN * (self._x * np.sin(angles) - self._y * np.cos(angles))))
         pair_force = moment / arm
@@ -748,7 +761,7 @@ class ChassisAllocator:
         for sign, force_i, cap_i in zip(_YAW_SIDE_SIGN, forces, capacity, strict=True):
             a, b = (-cap_i - force_i) / sign, (cap_i - force_i) / sign
             low, high = max(low, min(a, b)), min(high, max(a, b))
-        limited_pair = float(np.clip(pair_force, low, high)) if low <= high else 0.0
+        limited_pair = float_ops.clip(pair_force, low, high) if low <= high else 0.0
         limited = abs(limited_pair - pair_force) > 1e-9 or moment != wanted
         return forces + _YAW_SIDE_SIGN * limited_pair, limited_pair * arm, limited
 

@@ -59,9 +59,9 @@ def max_abs_curvature(path: ReferencePath, start_m: float, end_m: float) -> floa
     end = min(max(end_m, start), path.length_m)
     i0 = int(np.searchsorted(path.s, start, side="right"))
     i1 = int(np.searchsorted(path.s, end, side="left"))
-    ends = np.abs(np.interp((start, end), path.s, path.curvature))
-    inner = np.abs(path.curvature[i0:i1])
-    return float(max(ends.max(), inner.max() if inner.size else 0.0))
+    ends = max(abs(path.point_at(start).curvature_1pm), abs(path.point_at(end).curvature_1pm))
+    inner = path.curvature[i0:i1]
+    return float(max(ends, float(np.abs(inner).max()) if inner.size else 0.0))
 
 
 class PreviewComputer:

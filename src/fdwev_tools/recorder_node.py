@@ -110,6 +110,9 @@ class RecorderNode(Node):
         #: Publishers per subscribed topic when they were last compared with its subscription.
         self._publisher_counts: dict[str, int] = {}
         self._latest_clock_ns = 0
+        # The node clock's handle, read once per message: rclpy's Clock.now() builds a Time each call.
+        self._clock_handle = self.get_clock().handle
+        self._ros_clock = self.get_clock().clock_type == ClockType.ROS_TIME
         self._closed = False
         # Wall-clock timers: discovery, splits and reports must run before /clock exists too.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -243,8 +246,9 @@ class RecorderNode(Node):
     def _log_time_ns(self) -> int:
         """Receive time on the node clock; never behind the latest /clock seen (the time source's
         own /clock subscription may be served after this node's in the same executor pass)."""
-        now = self.get_clock().now().nanoseconds
-        if self.get_clock().clock_type == ClockType.ROS_TIME and self._latest_clock_ns > now:
+        with self._clock_handle:
+            now = self._clock_handle.get_now().nanoseconds
+        if self._ros_clock and self._latest_clock_ns > now:
             return self._latest_clock_ns
         return now
 
