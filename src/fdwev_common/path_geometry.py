@@ -167,17 +167,26 @@ class ReferencePath:
     def point_at(self, arc_length_m: float) -> PathPoint:
         """The path's state at one arc length (clamped to the ends); the numbers of
         :meth:`sample` at that arc length."""
-        s = float_ops.clip(float(arc_length_m), 0.0, self.length_m)
+        s, j = self._bracket(arc_length_m)
         if s != s:
             return PathPoint(s, s, s, s, s, s, s)
         v = self._lists
         xp = v["s"]
-        j = bisect.bisect_right(xp, s) - 1
         return PathPoint(
             s, _interp(s, j, xp, v["x"]), _interp(s, j, xp, v["y"]),
             wrap_angle(_interp(s, j, xp, v["yaw"])), _interp(s, j, xp, v["curvature"]),
             _interp(s, j, xp, v["speed"]), _interp(s, j, xp, v["acceleration"]),
         )
+
+    def curvature_at(self, arc_length_m: float) -> float:
+        """The path's curvature at one arc length (clamped to the ends), as :meth:`point_at`."""
+        s, j = self._bracket(arc_length_m)
+        return s if s != s else _interp(s, j, self._lists["s"], self._lists["curvature"])
+
+    def _bracket(self, arc_length_m: float) -> tuple[float, int]:
+        """The arc length clamped to the path and its segment for :func:`_interp`."""
+        s = float_ops.clip(float(arc_length_m), 0.0, self.length_m)
+        return s, bisect.bisect_right(self._lists["s"], s) - 1
 
     # -- projection -------------------------------------------------------------------------------
     def project(
@@ -249,8 +258,11 @@ class ReferencePath:
         return c * ex + s * ey, -s * ex + c * ey
 
     def _clamped_position(self, arc_length_m: float) -> tuple[float, float]:
-        point = self.point_at(arc_length_m)
-        return point.x_m, point.y_m
+        s, j = self._bracket(arc_length_m)
+        if s != s:
+            return s, s
+        v = self._lists
+        return _interp(s, j, v["s"], v["x"]), _interp(s, j, v["s"], v["y"])
 
     def position_at(self, arc_length_m: float) -> tuple[float, float]:
         """Position at an arc length; beyond an end, straight on along the end's tangent.

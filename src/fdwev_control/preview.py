@@ -59,7 +59,7 @@ def max_abs_curvature(path: ReferencePath, start_m: float, end_m: float) -> floa
     end = min(max(end_m, start), path.length_m)
     i0 = int(np.searchsorted(path.s, start, side="right"))
     i1 = int(np.searchsorted(path.s, end, side="left"))
-    ends = max(abs(path.point_at(start).curvature_1pm), abs(path.point_at(end).curvature_1pm))
+    ends = max(abs(path.curvature_at(start)), abs(path.curvature_at(end)))
     inner = path.curvature[i0:i1]
     return float(max(ends, float(np.abs(inner).max()) if inner.size else 0.0))
 
@@ -108,7 +108,7 @@ class PreviewComputer:
             heading_error_rad=proj.heading_error_rad,
             curvature_at_vehicle_1pm=proj.curvature_1pm,
             # Beyond the path's end the preview point runs straight on: curvature 0 there.
-            curvature_at_preview_1pm=path.point_at(preview_arc).curvature_1pm
+            curvature_at_preview_1pm=path.curvature_at(preview_arc)
             if preview_arc <= path.length_m
             else 0.0,
             preview_lateral_offset_m=lateral_offset,
