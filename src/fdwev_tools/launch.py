@@ -70,6 +70,9 @@ FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1, "goal_reached_d
 FOREIGN_GRAPH_DISCOVERY_S = 4.0  # discovery of another process takes seconds on a loaded machine
 #: How often the launcher looks for a second publisher on its lockstep topics until the run starts [s].
 GRAPH_CHECK_PERIOD_S = 0.25
+#: Wall time between two looks of :meth:`GraphRun.poll` at the run [s]: its callbacks run in the
+#: executor's C++ loop in between (a Python round per callback cost a composed step about a tenth).
+POLL_PERIOD_S = {True: 0.02, False: 0.05}
 #: The topics only this graph's nodes may publish: another publisher on one is another graph (or
 #: a tool) that would feed this graph's lockstep with its own messages.
 LOCKSTEP_TOPICS = (
@@ -392,6 +395,7 @@ class GraphRun:
         Raises ValueError (a ConfigError naming the file and field) for a bad scenario or
         vehicle file, and ForeignGraphError for another graph in the domain, before anything
         starts."""
+        from rclpy.clock import Clock, ClockType
         from rclpy.node import Node
         from rclpy.parameter import Parameter
 
@@ -427,6 +431,9 @@ class GraphRun:
         self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
         self.watcher = RunWatcher(self.node)
         self.executor.add_node(self.node)
+        self._poll_tick = self._new_poll_tick()
+        self.node.create_timer(POLL_PERIOD_S[single_process], self._on_poll_tick,
+                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._nodes: list[Any] = []
         self._next_graph_check = 0.0
         if (foreign := self._foreign_graph()) is not None:
@@ -492,8 +499,11 @@ class GraphRun:
         )
 
     def poll(self) -> RunResult | None:
-        """Spin once; the run's result once it has ended, else None."""
-        self.executor.spin_once(timeout_sec=0.02 if self.single_process else 0.05)
+        """Run the graph's callbacks for up to POLL_PERIOD_S; the run's result once it has ended,
+        else None."""
+        backstop_s = 2 * POLL_PERIOD_S[self.single_process]  # the tick's timer ends the spin first
+        self.executor.spin_until_future_complete(self._poll_tick, timeout_sec=backstop_s)
+        self._poll_tick = self._new_poll_tick()
         now = time.monotonic()
         elapsed = now - self.started
         values = dict(self.watcher.values)
@@ -523,6 +533,15 @@ class GraphRun:
             message = f"no result within {self.timeout_s:.0f} s wall time"
             return RunResult(1, "wall_timeout", message, elapsed, values)
         return None
+
+    def _new_poll_tick(self) -> Any:
+        from rclpy.task import Future
+
+        return Future()
+
+    def _on_poll_tick(self) -> None:
+        if not self._poll_tick.done():
+            self._poll_tick.set_result(None)
 
     def stop(self, finished: bool = False) -> None:
         """Stop every node and process; safe to call twice.
