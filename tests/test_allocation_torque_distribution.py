@@ -160,3 +160,22 @@ def test_direct_yaw_moment_is_off_by_default_and_turns_the_car_when_on() -> None
         return float(np.sum(positions[:, 0] * f * np.sin(angles) - positions[:, 1] * f * np.cos(angles)))
 
     assert moment(on.torque_nm) - moment(off.torque_nm) == pytest.approx(on.yaw_moment_nm, rel=1e-9)
+
+
+def test_a_wheel_speed_too_small_for_a_power_limit_leaves_the_torque_limit() -> None:
+    # 5e-324 rad/s times the radius rounds to 0: no power limit, not a division by zero.
+    limits, names = wheel_force_limits_n(VEHICLE, MU, np.array(STATIC_LOADS), np.zeros(4),
+                                         np.array([5e-324, 0.0, 1e-300, 0.0]))
+    assert np.all(np.isfinite(limits))
+    assert "motor_power_limit" not in names
+
+
+def test_a_friction_limit_that_is_not_a_number_is_named_not_skipped() -> None:
+    # Loads and lateral forces whose squares overflow: the limit is NaN, as numpy's min gives it.
+    limits, names = wheel_force_limits_n(VEHICLE, MU, np.full(4, 1e160), np.full(4, 1e160), np.zeros(4))
+    assert np.all(np.isnan(limits)) and names == ["friction_limit"] * 4
+
+
+def test_the_distribution_refuses_inputs_of_different_wheel_counts() -> None:
+    with pytest.raises(ValueError, match="one of each per wheel"):
+        distribute_longitudinal_force(1000.0, np.zeros(4), np.array(STATIC_LOADS), np.full(3, 1e4))

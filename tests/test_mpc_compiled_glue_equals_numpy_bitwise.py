@@ -1,7 +1,7 @@
 """The MPC's compiled prediction, output-bound rows, yaw-rate preview and delay prediction give
 bit for bit what the plain numpy expressions of the paper's equations give (the compiled products
 follow OpenBLAS's FMA order, :func:`fdwev_control.mpc_model.blas_order_matmul`: bitwise where
-numpy's BLAS computes that way)."""
+numpy's BLAS computes that way on this CPU, else within a rounding)."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from fdwev_control.mpc_model import (
     FRONT_SLIP_ANGLE,
     LATERAL_DEVIATION,
     YAW_RATE,
+    blas_order_matmul,
     build_error_model,
     discretise_zoh,
     model_speed_mps,
@@ -26,6 +27,16 @@ from fdwev_control.mpc_model import (
     preview_yaw_rate_demand,
 )
 from fdwev_control.mpc_qp import CondensedQpBuilder
+
+
+def numpy_blas_chains_in_order(x: np.ndarray, y: np.ndarray) -> bool:
+    """Whether numpy's ``x @ y`` gives the in-order FMA chains the compiled products follow:
+    OpenBLAS picks its dgemm kernel by CPU and shape, and some (seen on an AMD EPYC for the
+    25 x 25 demand product) split the sum otherwise, a rounding apart."""
+    expected = x @ y
+    chained = np.empty_like(expected)
+    blas_order_matmul(np.ascontiguousarray(x), np.ascontiguousarray(y), chained)
+    return bool(np.array_equal(expected, chained))
 
 
 def numpy_prediction(predictor, model, state, previous_steer, demand):
@@ -65,8 +76,15 @@ def test_prediction_and_output_rows_equal_numpy_bitwise(vx, preview_m, previous_
         model = build_error_model(bicycle, vx, preview_m, config.sample_time_s)
         free, response = builder.predictor.predict(model, state, previous_steer, demand)
         free_np, response_np = numpy_prediction(builder.predictor, model, state, previous_steer, demand)
-        assert np.array_equal(free, free_np)
         assert np.array_equal(response, response_np)
+        padded = np.concatenate(([0.0], demand))
+        outputs = model.c @ power_columns(
+            model.ad, np.column_stack((model.b_steer, model.b_demand, state)), config.prediction_horizon)
+        if numpy_blas_chains_in_order(padded[builder.predictor._toeplitz_index],
+                                      outputs[:config.prediction_horizon, :, 1]):
+            assert np.array_equal(free, free_np)
+        else:  # this CPU's BLAS sums the demand's product in another order: a rounding apart
+            np.testing.assert_allclose(free, free_np, rtol=1e-12, atol=1e-15)
 
         qp = builder.build(state, previous_steer, vx, preview_m, demand, model)
         g = qp.groups

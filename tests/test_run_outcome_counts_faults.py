@@ -37,9 +37,8 @@ def test_the_launcher_exits_4_on_a_degraded_goal_and_names_the_counts() -> None:
     sim = status(contract.SIM_RUN_STATUS, run_state="goal_reached", sim_time_s="9.5")
     watcher._on_diagnostics(SimpleNamespace(status=[chassis]))
     watcher._on_diagnostics(SimpleNamespace(status=[sim]))
-    run = SimpleNamespace(watcher=watcher, executor=SimpleNamespace(spin_once=lambda timeout_sec: None),
-                          single_process=True, started=0.0, supervisor=None, timeout_s=1e9)
-    result = launch.GraphRun.poll(run)  # type: ignore[arg-type]
+    run = SimpleNamespace(watcher=watcher, single_process=True, started=0.0, supervisor=None, timeout_s=1e9)
+    result = launch.GraphRun.current_result(run)  # type: ignore[arg-type]
     assert (result.exit_code, result.state) == (4, "goal_reached_degraded")
     assert "chassis.fallback_episodes 1" in result.message and "chassis.stale_steps 12" in result.message
     assert launch.FINAL_STATES["goal_reached"] == 0

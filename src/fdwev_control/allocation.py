@@ -396,19 +396,30 @@ def wheel_force_limits_n(
     limits: list[float] = []
     names: list[str] = []
     for load, lateral, omega in zip(normal_load_n, lateral_force_n, angular_speed_radps, strict=True):
-        speed = abs(float(omega))
-        power_force = motor.power_limit_w / (speed * radius) if speed > 0.0 else math.inf
+        # A wheel speed so small that the product is 0 has no power limit either (as numpy's inf).
+        speed_at_contact = abs(float(omega)) * radius
+        power_force = motor.power_limit_w / speed_at_contact if speed_at_contact > 0.0 else math.inf
         grip = friction_coefficient * float_ops.maximum(float(load), 0.0)
         friction_force = math.sqrt(float_ops.maximum(grip * grip - float(lateral) * float(lateral), 0.0))
-        # The first of equal candidates names the limit (as argmin would).
-        limit, name = torque_force, "motor_torque_limit"
-        if power_force < limit:
-            limit, name = power_force, "motor_power_limit"
-        if friction_force < limit:
-            limit, name = friction_force, "friction_limit"
+        limit, name = _first_minimum(
+            ((torque_force, "motor_torque_limit"), (power_force, "motor_power_limit"),
+             (friction_force, "friction_limit"))
+        )
         limits.append(limit)
         names.append(name)
     return np.array(limits), names
+
+
+def _first_minimum(candidates: tuple[tuple[float, str], ...]) -> tuple[float, str]:
+    """The smallest (value, name) as numpy's min and argmin pick it: the first NaN if there is
+    one, else the first of equal values."""
+    best = candidates[0]
+    for candidate in candidates:
+        if candidate[0] != candidate[0]:
+            return candidate
+        if candidate[0] < best[0]:
+            best = candidate
+    return best
 
 
 def distribute_longitudinal_force(
@@ -426,9 +437,13 @@ def distribute_longitudinal_force(
     """
     direction = 1.0 if total_force_n >= 0.0 else -1.0
     need = abs(total_force_n)
-    cosines = [math.cos(float(angle)) for angle in wheel_angles_rad]
+    # numpy's cos, not math.cos: its vector loop may round otherwise on another CPU (AVX-512).
+    cosines = np.cos(np.asarray(wheel_angles_rad, dtype=float)).tolist()
     loads = [float_ops.maximum(float(load), 0.0) for load in normal_load_n]
     limits = [float(limit) for limit in force_limit_n]
+    if not len(cosines) == len(loads) == len(limits):
+        raise ValueError(f"{len(cosines)} wheel angles, {len(loads)} loads and {len(limits)} force "
+                         "limits: one of each per wheel")
     wheels = range(len(limits))
     magnitude = [0.0] * len(limits)
     saturated = [limit <= 0.0 for limit in limits]
@@ -449,7 +464,7 @@ def distribute_longitudinal_force(
             saturated[i] = True
     forces = [direction * float_ops.minimum(m, float_ops.maximum(limit, 0.0))
               for m, limit in zip(magnitude, limits, strict=True)]
-    return np.array(forces), np.array(saturated)
+    return np.array(forces, dtype=float), np.array(saturated, dtype=bool)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -698,7 +713,8 @@ class ChassisAllocator:
             np.asarray(measurement.angular_speed_radps, dtype=float),
         )
         forces, saturated = distribute_longitudinal_force(force, angles, loads, capacity)
-        achieved = float_ops.total(float(f) * math.cos(float(a)) for f, a in zip(forces, angles, strict=True))
+        achieved = float_ops.total(
+            f * c for f, c in zip(forces.tolist(), np.cos(angles).tolist(), strict=True))
         for i in np.flatnonzero(saturated):
             limits.append(f"{capacity_names[i]}:{WHEEL_NAMES[i]}")
         unmet = abs(force - achieved) > 1e-6 * max(1.0, abs(force))
@@ -761,7 +777,7 @@ class ChassisAllocator:
         for sign, force_i, cap_i in zip(_YAW_SIDE_SIGN, forces, capacity, strict=True):
             a, b = (-cap_i - force_i) / sign, (cap_i - force_i) / sign
             low, high = max(low, min(a, b)), min(high, max(a, b))
-        limited_pair = float_ops.clip(pair_force, low, high) if low <= high else 0.0
+        limited_pair = float(float_ops.clip(pair_force, low, high)) if low <= high else 0.0
         limited = abs(limited_pair - pair_force) > 1e-9 or moment != wanted
         return forces + _YAW_SIDE_SIGN * limited_pair, limited_pair * arm, limited
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdwev_common import float_ops
 from fdwev_common.param_schema import check_config, tunable
 from fdwev_common.path_geometry import DEFAULT_SEARCH_AHEAD_M, DEFAULT_SEARCH_BACK_M, ReferencePath
 from fdwev_control.fuzzy_preview import FuzzyPreview, FuzzyPreviewConfig
@@ -59,7 +60,8 @@ def max_abs_curvature(path: ReferencePath, start_m: float, end_m: float) -> floa
     end = min(max(end_m, start), path.length_m)
     i0 = int(np.searchsorted(path.s, start, side="right"))
     i1 = int(np.searchsorted(path.s, end, side="left"))
-    ends = max(abs(path.curvature_at(start)), abs(path.curvature_at(end)))
+    # NaN propagates as from numpy's max.
+    ends = float_ops.maximum(abs(path.curvature_at(start)), abs(path.curvature_at(end)))
     inner = path.curvature[i0:i1]
     return float(max(ends, float(np.abs(inner).max()) if inner.size else 0.0))
 

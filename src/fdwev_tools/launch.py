@@ -70,9 +70,11 @@ FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1, "goal_reached_d
 FOREIGN_GRAPH_DISCOVERY_S = 4.0  # discovery of another process takes seconds on a loaded machine
 #: How often the launcher looks for a second publisher on its lockstep topics until the run starts [s].
 GRAPH_CHECK_PERIOD_S = 0.25
-#: Wall time between two looks of :meth:`GraphRun.poll` at the run [s]: its callbacks run in the
-#: executor's C++ loop in between (a Python round per callback cost a composed step about a tenth).
-POLL_PERIOD_S = {True: 0.02, False: 0.05}
+#: Wall time between two looks of :meth:`GraphRun.poll` at a composed run [s]: in between, the
+#: executor runs the graph's callbacks in its own loop, without a Python round per callback.
+POLL_PERIOD_COMPOSED_S = 0.02
+#: The same for a run of one process per node (the launcher's own callbacks only) [s].
+POLL_PERIOD_SEPARATE_S = 0.05
 #: The topics only this graph's nodes may publish: another publisher on one is another graph (or
 #: a tool) that would feed this graph's lockstep with its own messages.
 LOCKSTEP_TOPICS = (
@@ -398,6 +400,7 @@ class GraphRun:
         from rclpy.clock import Clock, ClockType
         from rclpy.node import Node
         from rclpy.parameter import Parameter
+        from rclpy.task import Future
 
         from fdwev_node.runtime import make_executor
 
@@ -431,8 +434,9 @@ class GraphRun:
         self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
         self.watcher = RunWatcher(self.node)
         self.executor.add_node(self.node)
-        self._poll_tick = self._new_poll_tick()
-        self.node.create_timer(POLL_PERIOD_S[single_process], self._on_poll_tick,
+        self._poll_period_s = POLL_PERIOD_COMPOSED_S if single_process else POLL_PERIOD_SEPARATE_S
+        self._poll_tick: Future = Future()
+        self.node.create_timer(self._poll_period_s, self._on_poll_tick,
                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._nodes: list[Any] = []
         self._next_graph_check = 0.0
@@ -499,11 +503,18 @@ class GraphRun:
         )
 
     def poll(self) -> RunResult | None:
-        """Run the graph's callbacks for up to POLL_PERIOD_S; the run's result once it has ended,
-        else None."""
-        backstop_s = 2 * POLL_PERIOD_S[self.single_process]  # the tick's timer ends the spin first
-        self.executor.spin_until_future_complete(self._poll_tick, timeout_sec=backstop_s)
-        self._poll_tick = self._new_poll_tick()
+        """Run the graph's callbacks until the next poll tick (a POLL_PERIOD_*_S timer; at most
+        twice that); the run's result once it has ended, else None (:meth:`current_result`)."""
+        from rclpy.task import Future  # rclpy is imported where a run starts, not with the module
+
+        # The tick's timer ends the spin; the timeout is a backstop only.
+        self.executor.spin_until_future_complete(self._poll_tick, timeout_sec=2 * self._poll_period_s)
+        self._poll_tick = Future()
+        return self.current_result()
+
+    def current_result(self) -> RunResult | None:
+        """The run's result from what the launcher holds now (the run status, the node processes,
+        the wall clock), or None while it goes on."""
         now = time.monotonic()
         elapsed = now - self.started
         values = dict(self.watcher.values)
@@ -534,12 +545,8 @@ class GraphRun:
             return RunResult(1, "wall_timeout", message, elapsed, values)
         return None
 
-    def _new_poll_tick(self) -> Any:
-        from rclpy.task import Future
-
-        return Future()
-
     def _on_poll_tick(self) -> None:
+        """The poll timer: ends the spin of the poll under way (or the next one)."""
         if not self._poll_tick.done():
             self._poll_tick.set_result(None)
 
