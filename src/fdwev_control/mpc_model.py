@@ -14,10 +14,14 @@ under load, scipy's call, which goes through scipy's own multi-threaded OpenBLAS
 stalled for several control ticks' worth of budget, and even unloaded it is slower than the
 compiled loops (which spawn no threads).
 Roll-outs use repeated doubling of products instead of loops over steps (:func:`power_columns`).
-The whole prediction is one compiled call per tick (:meth:`Predictor.predict_front_model`: ZOH,
-outputs, roll-out and references from the continuous model; :func:`_predict_outputs` for a given
-discrete model), and so are the yaw-rate preview and the delay prediction up to its final
-contraction: many small numpy calls each cost more in overhead than in arithmetic. Its matrix products
+The front model's prediction is split by what each part depends on, each part one compiled
+call: ZOH and the input columns' roll-out on V_x (:meth:`Predictor.front_model_inputs`), C, D
+and S on V_x and L_eff (:meth:`Predictor.front_input_response`), the state's roll-out, the free
+response and the references on the tick (:meth:`Predictor.front_free_response`), so that a tick
+at the last tick's V_x or L_eff reuses the parts before (products of each column alone, hence the
+same bits); :func:`_predict_outputs` is the whole prediction for a given discrete model. The
+yaw-rate preview and the delay prediction up to its final contraction are compiled calls too:
+many small numpy calls each cost more in overhead than in arithmetic. Its matrix products
 (:func:`blas_order_matmul`) compute every element as the fused multiply-add chain over k that
 OpenBLAS's dgemm kernels with FMA compute (what numpy's ``@`` calls for these matrices), and the
 element-wise steps follow the numpy expressions' order, so where numpy's BLAS computes that way
@@ -335,74 +339,169 @@ class Predictor:
         )
         return free, response
 
-    def predict_front_model(
+    def front_model_inputs(
+        self, a: np.ndarray, b: np.ndarray, sample_time_s: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The front model's parts that depend on V_x (and the rear ratio) only: the doubling
+        matrices ``Ad^(2^l)`` of :func:`power_columns` and ``Ad^n [b_steer, b_demand]``,
+        n = 0..Np, from the continuous A, B (``LinearBicycle.error_dynamics``), ZOH at T.
+        One compiled call (:func:`_front_model_inputs`)."""
+        n_p = self.prediction_horizon
+        doublings = np.empty((doubling_count(n_p), a.shape[0], a.shape[0]))
+        input_powers = np.empty((n_p + 1, a.shape[0], 2))
+        _front_model_inputs(a, b, float(sample_time_s), doublings, input_powers)
+        return doublings, input_powers
+
+    def front_input_response(
+        self, input_powers: np.ndarray, c4: np.ndarray, d4: np.ndarray, lf_m: float, vx_model_mps: float
+    ) -> FrontInputResponse:
+        """The parts that depend on V_x and L_eff only: C, D (:func:`_front_model_outputs` from
+        ``LinearBicycle.error_outputs``), ``C Ad^n [b_steer, b_demand]``, the steering step
+        response and S (Np, 5, Nc). One compiled call (:func:`_front_input_response`)."""
+        n_p, n_c = self.prediction_horizon, self.control_horizon
+        n_out, n_state = FRONT_SLIP_ANGLE + 1, input_powers.shape[1]
+        response = FrontInputResponse(
+            np.empty((n_out, n_state)), np.empty(n_out), np.empty((n_p + 1, n_out, 2)),
+            np.empty((n_p + 1, n_out)), np.empty((n_p, n_out, n_c)),
+        )
+        _front_input_response(
+            input_powers, c4, d4, float(lf_m), float(vx_model_mps), self._input_lag, response.c,
+            response.d_demand, response.input_outputs, response.step, response.response,
+        )
+        return response
+
+    def front_free_response(
         self,
-        a: np.ndarray,
-        b: np.ndarray,
-        c4: np.ndarray,
-        d4: np.ndarray,
-        lf_m: float,
-        vx_model_mps: float,
-        sample_time_s: float,
+        doublings: np.ndarray,
+        inputs: FrontInputResponse,
         state: np.ndarray,
         previous_steer_rad: float,
         demand_radps: np.ndarray,
+        vx_model_mps: float,
         preview_distance_m: float,
         side_slip_per_yaw_rate_s: float,
         free: np.ndarray,
-        response: np.ndarray,
         reference: np.ndarray,
     ) -> None:
-        """:func:`build_error_model` from its continuous A, B (``LinearBicycle.error_dynamics``)
-        and C, D (``LinearBicycle.error_outputs``) at ``vx_model_mps`` (:func:`model_speed_mps`),
-        then :meth:`predict` and :func:`reference_outputs`, in one compiled call into ``free``
-        (Np, 5), ``response`` (Np, 5, Nc) and ``reference`` (Np, 4): the same arithmetic as
-        those functions, without the per-tick Python objects in between."""
-        _predict_front_model(
-            a, b, c4, d4, lf_m, vx_model_mps, sample_time_s, state, float(previous_steer_rad), demand_radps,
-            preview_distance_m, side_slip_per_yaw_rate_s, self._toeplitz_index, self._input_lag, free,
-            response, reference,
+        """The per-tick rest of :meth:`predict` for the front model (:meth:`front_model_inputs`,
+        :meth:`front_input_response`) and :func:`reference_outputs`, into ``free`` (Np, 5) and
+        ``reference`` (Np, 4): ``Ad^n x(k)`` by the same doubling, the demand's convolution and
+        the free response, in one compiled call with :func:`_predict_outputs`' arithmetic."""
+        _front_free_response(
+            doublings, inputs.c, inputs.d_demand, inputs.input_outputs, inputs.step, state,
+            float(previous_steer_rad), demand_radps, self._toeplitz_index, float(vx_model_mps),
+            float(preview_distance_m), float(side_slip_per_yaw_rate_s), free, reference,
         )
 
 
+@dataclass(frozen=True)
+class FrontInputResponse:
+    """What the front model's prediction needs from C and D at one V_x and L_eff
+    (:meth:`Predictor.front_input_response`); arrays not to be written to (ticks share them)."""
+
+    c: np.ndarray
+    d_demand: np.ndarray
+    #: ``C Ad^n [b_steer, b_demand]``, n = 0..Np.
+    input_outputs: np.ndarray
+    #: The output step response of delta_f (:func:`_step_response`).
+    step: np.ndarray
+    #: S (Np, 5, Nc).
+    response: np.ndarray
+
+
+def doubling_count(count: int) -> int:
+    """How many doubling matrices ``Ad^(2^l)`` :func:`power_columns` uses for ``count`` powers."""
+    levels, have = 0, 1
+    while have <= count:
+        have += min(have, count + 1 - have)
+        levels += 1
+    return levels
+
+
 @njit(cache=True)
-def _predict_front_model(
-    a: np.ndarray,
-    b: np.ndarray,
+def _front_model_inputs(
+    a: np.ndarray, b: np.ndarray, sample_time_s: float, doublings: np.ndarray, input_powers: np.ndarray
+) -> None:
+    """:meth:`Predictor.front_model_inputs`: ZOH (:func:`_zoh_exponential`), the doubling
+    matrices of Ad (:func:`_fill_doublings`) and the input columns rolled out with them."""
+    n = a.shape[0]
+    phi = _zoh_exponential(a, b, sample_time_s)
+    _fill_doublings(phi[:n, :n].copy(), doublings)
+    for i in range(n):
+        input_powers[0, i, 0] = phi[i, n]
+        input_powers[0, i, 1] = phi[i, n + 1]
+    _apply_doublings(doublings, input_powers)
+
+
+@njit(cache=True)
+def _front_input_response(
+    input_powers: np.ndarray,
     c4: np.ndarray,
     d4: np.ndarray,
     lf_m: float,
     vx: float,
-    sample_time_s: float,
+    input_lag: np.ndarray,
+    c: np.ndarray,
+    d_demand: np.ndarray,
+    input_outputs: np.ndarray,
+    step: np.ndarray,
+    response: np.ndarray,
+) -> None:
+    """:meth:`Predictor.front_input_response`: C, D (:func:`_front_model_outputs`), the input
+    columns' outputs through :func:`blas_order_matmul` (each element's chain is that of the
+    column alone, so these are the bits of :func:`_predict_outputs`), the steering step response
+    and ``S[i-1, :, j] = step[i - j]``."""
+    n_out = c.shape[0]
+    d = np.empty((n_out, 2))
+    _front_model_outputs(c4, d4, lf_m, vx, c, d)
+    for o in range(n_out):
+        d_demand[o] = d[o, 1]
+    for n in range(input_powers.shape[0]):
+        blas_order_matmul(c, input_powers[n], input_outputs[n])
+    step[:] = _step_response(input_outputs, 0, d[:, 0].copy())
+    n_p, _, n_c = response.shape
+    for i in range(n_p):
+        for o in range(n_out):
+            for j in range(n_c):
+                response[i, o, j] = step[input_lag[i, j], o]
+
+
+@njit(cache=True)
+def _front_free_response(
+    doublings: np.ndarray,
+    c: np.ndarray,
+    d_demand: np.ndarray,
+    input_outputs: np.ndarray,
+    step: np.ndarray,
     state: np.ndarray,
     previous_steer_rad: float,
     demand_radps: np.ndarray,
+    toeplitz_index: np.ndarray,
+    vx: float,
     preview_distance_m: float,
     side_slip_per_yaw_rate_s: float,
-    toeplitz_index: np.ndarray,
-    input_lag: np.ndarray,
     free: np.ndarray,
-    response: np.ndarray,
     reference: np.ndarray,
 ) -> None:
-    """:meth:`Predictor.predict_front_model`: ZOH (:func:`_zoh_exponential`), the outputs
-    (:func:`_front_model_outputs`), :func:`_predict_outputs` and :func:`_fill_reference`."""
-    n = a.shape[0]
-    phi = _zoh_exponential(a, b, sample_time_s)
-    ad = phi[:n, :n].copy()
-    columns = np.empty((n, 3))
-    for i in range(n):
-        columns[i, 0] = phi[i, n]
-        columns[i, 1] = phi[i, n + 1]
-        columns[i, 2] = state[i]
-    n_out = free.shape[1]
-    c = np.empty((n_out, n))
-    d = np.empty((n_out, 2))
-    _front_model_outputs(c4, d4, lf_m, vx, c, d)
-    _predict_outputs(
-        ad, columns, c, d[:, 0].copy(), d[:, 1].copy(), np.zeros(n_out), previous_steer_rad, 0.0,
-        demand_radps, toeplitz_index, input_lag, free, response,
-    )
+    """:meth:`Predictor.front_free_response`: ``Ad^n x(k)`` (:func:`_apply_doublings`), its
+    outputs, the demand's convolution with the lower-triangular Toeplitz matrix of w, the free
+    response ``C Ad^i x(k) + step[i] u(k-1) + conv + d_demand w(k+i-1)`` in
+    :func:`_free_and_step_response`'s order, and :func:`_fill_reference`."""
+    n_p, n_out = free.shape
+    n_state = state.size
+    state_powers = np.empty((n_p + 1, n_state, 1))
+    for i in range(n_state):
+        state_powers[0, i, 0] = state[i]
+    _apply_doublings(doublings, state_powers)
+    state_outputs = np.empty((n_p + 1, n_out, 1))
+    for n in range(1, n_p + 1):
+        blas_order_matmul(c, state_powers[n], state_outputs[n])
+    demand_response = _demand_response(demand_radps, toeplitz_index, input_outputs[:n_p, :, 1])
+    for i in range(n_p):
+        for o in range(n_out):
+            value = state_outputs[i + 1, o, 0] + step[i + 1, o] * previous_steer_rad
+            value = value + demand_response[i, o]
+            free[i, o] = value + demand_radps[i] * d_demand[o]
     _fill_reference(vx, preview_distance_m, demand_radps, side_slip_per_yaw_rate_s, reference)
 
 
@@ -452,22 +551,43 @@ def blas_order_transposed_matmul(x: np.ndarray, y: np.ndarray, out: np.ndarray) 
 
 
 @njit(cache=True)
+def _fill_doublings(ad: np.ndarray, doublings: np.ndarray) -> None:
+    """The matrices :func:`power_columns`' doubling multiplies by, ``Ad^(2^l)`` for
+    l = 0..levels-1 (each the square of the last through :func:`blas_order_matmul`)."""
+    doublings[0] = ad
+    for level in range(1, doublings.shape[0]):
+        blas_order_matmul(doublings[level - 1], doublings[level - 1], doublings[level])
+
+
+@njit(cache=True)
+def _apply_doublings(doublings: np.ndarray, powers: np.ndarray) -> None:
+    """``powers[n] = Ad^n powers[0]``, n = 1..count, by :func:`power_columns`' doubling
+    (``powers[h:2h] = Ad^h powers[0:h]``) with the matrices of :func:`_fill_doublings`."""
+    count = powers.shape[0] - 1
+    have = 1
+    level = 0
+    while have <= count:
+        take = min(have, count + 1 - have)
+        for n in range(take):
+            blas_order_matmul(doublings[level], powers[n], powers[have + n])
+        have += take
+        level += 1
+
+
+@njit(cache=True)
 def _fill_power_columns(ad: np.ndarray, columns: np.ndarray, powers: np.ndarray) -> None:
     """:func:`power_columns` into ``powers`` (count + 1, *columns.shape), by the same doubling,
     the products through :func:`blas_order_matmul`."""
     count = powers.shape[0] - 1
-    powers[0] = columns
-    ad_h = ad.copy()
-    squared = np.empty_like(ad_h)
+    levels = 0
     have = 1
     while have <= count:
-        take = min(have, count + 1 - have)
-        for n in range(take):
-            blas_order_matmul(ad_h, powers[n], powers[have + n])
-        have += take
-        if have <= count:
-            blas_order_matmul(ad_h, ad_h, squared)
-            ad_h[:] = squared
+        have += min(have, count + 1 - have)
+        levels += 1
+    doublings = np.empty((max(levels, 1), ad.shape[0], ad.shape[1]))
+    _fill_doublings(ad, doublings)
+    powers[0] = columns
+    _apply_doublings(doublings, powers)
 
 
 @njit(cache=True)
@@ -502,13 +622,7 @@ def _predict_outputs(
     outputs = np.empty((n_p + 1, n_out, width))
     for n in range(n_p + 1):
         blas_order_matmul(c, powers[n], outputs[n])
-    toeplitz = np.empty((n_p, n_p))
-    for r in range(n_p):
-        for col in range(n_p):
-            lag = toeplitz_index[r, col]
-            toeplitz[r, col] = demand_radps[lag - 1] if lag > 0 else 0.0
-    demand_response = np.empty((n_p, n_out))
-    blas_order_matmul(toeplitz, outputs[:n_p, :, 1], demand_response)
+    demand_response = _demand_response(demand_radps, toeplitz_index, outputs[:n_p, :, 1])
     n_c = input_lag.shape[1]
     _free_and_step_response(
         outputs, d_steer, d_demand, previous_steer_rad, demand_radps, demand_response, input_lag, free,
@@ -522,6 +636,24 @@ def _predict_outputs(
             free[i, o] = free[i, o] + rear_step[i + 1, o] * previous_rear_rad
             for j in range(n_c):
                 response[i, o, n_c + j] = rear_step[input_lag[i, j], o]
+
+
+@njit(cache=True)
+def _demand_response(
+    demand_radps: np.ndarray, toeplitz_index: np.ndarray, demand_outputs: np.ndarray
+) -> np.ndarray:
+    """The demand's causal convolution ``sum_l w(k+l) C Ad^(i-1-l) b_demand``, (Np, n_out), as the
+    product of the lower-triangular Toeplitz matrix of w (``T[r, l] = w[r - l]``) with
+    ``demand_outputs`` (``C Ad^n b_demand``, n = 0..Np-1) through :func:`blas_order_matmul`."""
+    n_p = toeplitz_index.shape[0]
+    toeplitz = np.empty((n_p, n_p))
+    for r in range(n_p):
+        for col in range(n_p):
+            lag = toeplitz_index[r, col]
+            toeplitz[r, col] = demand_radps[lag - 1] if lag > 0 else 0.0
+    response = np.empty((n_p, demand_outputs.shape[1]))
+    blas_order_matmul(toeplitz, demand_outputs, response)
+    return response
 
 
 @njit(cache=True)

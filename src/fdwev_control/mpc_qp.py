@@ -41,6 +41,7 @@ from fdwev_control.mpc_model import (
     REAR_SLIP_ANGLE,
     YAW_RATE,
     DiscreteErrorModel,
+    FrontInputResponse,
     Predictor,
     blas_order_transposed_matmul,
     build_free_rear_error_model,
@@ -318,65 +319,23 @@ def constraint_sparsity(
 
 
 @njit(cache=True)
-def _set_output_rows(
-    a: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
+def _condense_response(
     response: np.ndarray,
-    free: np.ndarray,
-    groups: np.ndarray,
-    bounds: np.ndarray,
-) -> None:
-    """The rows of the :data:`OUTPUT_ROW_GROUPS`, in place: for each group ``(first row, output,
-    lower side, upper side)`` with bound b, row i - 1 of the group holds ``S[i-1, output, :]``
-    and the bounds ``-b - free[i-1, output]`` and ``b - free[i-1, output]`` on its bounded
-    sides (the unbounded side keeps the template's infinity)."""
-    n_p, _, n_c = response.shape
-    for group in range(groups.shape[0]):
-        start, output, has_lower, has_upper = groups[group]
-        bound = bounds[group]
-        for i in range(n_p):
-            row = start + i
-            for j in range(n_c):
-                a[row, j] = response[i, output, j]
-            if has_lower:
-                lower[row] = -bound - free[i, output]
-            if has_upper:
-                upper[row] = bound - free[i, output]
-
-
-@njit(cache=True)
-def _condense(
-    response: np.ndarray,
-    free: np.ndarray,
-    reference: np.ndarray,
     weighted: np.ndarray,
     q_diag: np.ndarray,
     input_hessian: np.ndarray,
+    template: np.ndarray,
+    output_rows: np.ndarray,
     qs: np.ndarray,
     hessian: np.ndarray,
-    error: np.ndarray,
-    template: np.ndarray,
-    lower_template: np.ndarray,
-    upper_template: np.ndarray,
-    output_rows: np.ndarray,
-    output_bounds: np.ndarray,
-    angle_rows: np.ndarray,
-    angle_bounds: np.ndarray,
-    angle_rate_cumsum: np.ndarray,
-    previous_angles: np.ndarray,
     a: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
 ) -> None:
-    """One tick's condensing (section 4.2) and constraints in one call.
+    """The condensing's parts that depend on S only (section 4.2), in one call.
 
     With S_w the weighted outputs' rows of S stacked step by step (row ``i n_w + w``): ``qs = Q
-    S_w``, ``hessian = S_w^T Q S_w + R`` (the product in :func:`blas_order_matmul`'s order) and
-    ``error = R - free`` of the weighted outputs. Then the constraint matrix and bounds from
-    their templates with the wheel-angle rows of each axle (``|u(k+j)| <= bound``, after a reset
-    outside the bound the fastest return: ``max(bound, |u(k-1)| - cumulative rate bound)``,
-    minus u(k-1)) and :func:`_set_output_rows`."""
+    S_w`` and ``hessian = S_w^T Q S_w + R`` (the product in :func:`blas_order_matmul`'s order);
+    the constraint matrix is its template with, for each of the :data:`OUTPUT_ROW_GROUPS`
+    ``(first row, output, ...)``, row i - 1 of the group holding ``S[i-1, output, :]``."""
     n_p = response.shape[0]
     n_w = weighted.size
     moves = response.shape[2]
@@ -385,7 +344,6 @@ def _condense(
         for w in range(n_w):
             row = i * n_w + w
             output = weighted[w]
-            error[row] = reference[i, w] - free[i, output]
             for j in range(moves):
                 s_w[row, j] = response[i, output, j]
                 qs[row, j] = q_diag[row] * s_w[row, j]
@@ -394,6 +352,42 @@ def _condense(
         for other in range(moves):
             hessian[move, other] = hessian[move, other] + input_hessian[move, other]
     a[:] = template
+    for group in range(output_rows.shape[0]):
+        start, output = output_rows[group, 0], output_rows[group, 1]
+        for i in range(n_p):
+            for j in range(moves):
+                a[start + i, j] = response[i, output, j]
+
+
+@njit(cache=True)
+def _condense_free_response(
+    free: np.ndarray,
+    reference: np.ndarray,
+    weighted: np.ndarray,
+    lower_template: np.ndarray,
+    upper_template: np.ndarray,
+    output_rows: np.ndarray,
+    output_bounds: np.ndarray,
+    angle_rows: np.ndarray,
+    angle_bounds: np.ndarray,
+    angle_rate_cumsum: np.ndarray,
+    previous_angles: np.ndarray,
+    error: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> None:
+    """The condensing's parts that depend on the free response, in one call: ``error = R -
+    free`` of the weighted outputs (row ``i n_w + w``), and the bounds from their templates with
+    the wheel-angle rows of each axle (``|u(k+j)| <= bound``, after a reset outside the bound the
+    fastest return: ``max(bound, |u(k-1)| - cumulative rate bound)``, minus u(k-1)) and for each
+    of the :data:`OUTPUT_ROW_GROUPS` ``(first row, output, lower side, upper side)`` with bound
+    b the bounds ``-b - free[i-1, output]`` and ``b - free[i-1, output]`` of row i - 1 on its
+    bounded sides (the unbounded side keeps the template's infinity)."""
+    n_p = free.shape[0]
+    n_w = weighted.size
+    for i in range(n_p):
+        for w in range(n_w):
+            error[i * n_w + w] = reference[i, w] - free[i, weighted[w]]
     lower[:] = lower_template
     upper[:] = upper_template
     for axle in range(angle_rows.size):
@@ -402,7 +396,15 @@ def _condense(
             bound = max(angle_bounds[axle], abs(previous) - angle_rate_cumsum[axle, j])
             lower[angle_rows[axle] + j] = -bound - previous
             upper[angle_rows[axle] + j] = bound - previous
-    _set_output_rows(a, lower, upper, response, free, output_rows, output_bounds)
+    for group in range(output_rows.shape[0]):
+        start, output, has_lower, has_upper = output_rows[group]
+        bound = output_bounds[group]
+        for i in range(n_p):
+            row = start + i
+            if has_lower:
+                lower[row] = -bound - free[i, output]
+            if has_upper:
+                upper[row] = bound - free[i, output]
 
 
 class CondensedQpBuilder:
@@ -495,6 +497,13 @@ class CondensedQpBuilder:
         self._angle_rows = np.array([row for row, _, _ in axles], dtype=np.int64)
         self._angle_bounds = np.array([bound for _, bound, _ in axles])
         self._angle_rate_cumsum = np.array([cumsum for _, _, cumsum in axles])
+        # The front model's parts kept between ticks (:meth:`_front_model_parts`) and their keys.
+        self._model_key: tuple[float, float] | None = None
+        self._response_key: tuple[float, float, float] | None = None
+        self._doublings = self._input_powers = np.empty(0)
+        self._side_slip_per_yaw_rate = math.nan
+        self._inputs: FrontInputResponse | None = None
+        self._condensed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         # Compiles (or loads from numba's cache) the numba kernels now rather than on the first tick.
         self.build(np.zeros(4), 0.0, 10.0, 0.0, np.zeros(n_p))
 
@@ -534,6 +543,43 @@ class CondensedQpBuilder:
         )
         return free, response, reference
 
+    def _front_model_parts(
+        self, vx_model_mps: float, preview_distance_m: float, rear_ratio: float
+    ) -> tuple[FrontInputResponse, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Front or scheduled rear steering: what the prediction and the QP take from the model
+        alone, (C, D, S and the input roll-out's outputs; (S, Q S_w, N, constraint matrix)).
+
+        The discretised model and its input roll-out depend on the model speed and the rear
+        ratio only, C, D, S and with them N, Q S_w and the constraint matrix on the preview
+        distance too: each is rebuilt when its inputs change (the same values either way; a
+        tick at the last tick's V_x and L_eff skips them)."""
+        model_key = (vx_model_mps, rear_ratio)
+        if model_key != self._model_key:
+            a_cont, b_cont = self.bicycle.error_dynamics(vx_model_mps, rear_ratio)
+            self._doublings, self._input_powers = self.predictor.front_model_inputs(
+                a_cont, b_cont, self.config.sample_time_s
+            )
+            self._side_slip_per_yaw_rate = self.bicycle.side_slip_per_yaw_rate_s(vx_model_mps, rear_ratio)
+            self._model_key, self._response_key = model_key, None
+        response_key = (vx_model_mps, rear_ratio, preview_distance_m)
+        if self._inputs is None or self._condensed is None or response_key != self._response_key:
+            c4, d4 = self.bicycle.error_outputs(vx_model_mps, preview_distance_m, rear_ratio)
+            self._inputs = self.predictor.front_input_response(
+                self._input_powers, c4, d4, self.bicycle.lf_m, vx_model_mps
+            )
+            n_moves = self._input_hessian.shape[0]
+            # New arrays, not the last ones overwritten: earlier ticks' QPs hold those.
+            self._condensed = (
+                self._inputs.response, np.empty((self._q_diag.size, n_moves)), np.empty((n_moves, n_moves)),
+                np.empty_like(self._template),
+            )
+            _condense_response(
+                self._inputs.response, self._weighted, self._q_diag, self._input_hessian, self._template,
+                self._output_rows, *self._condensed[1:],
+            )
+            self._response_key = response_key
+        return self._inputs, self._condensed
+
     def build(
         self,
         state: np.ndarray,
@@ -559,33 +605,34 @@ class CondensedQpBuilder:
                 model, state, previous_steer_rad, vx_mps, preview_distance_m, demand_radps, rear_ratio,
                 previous_rear_rad,
             )
-        else:
-            # Front or scheduled rear steering: model, prediction and references in one compiled call.
-            vx_model = model_speed_mps(vx_mps)
-            a_cont, b_cont = self.bicycle.error_dynamics(vx_model, rear_ratio)
-            c4, d4 = self.bicycle.error_outputs(vx_model, preview_distance_m, rear_ratio)
-            free = np.empty((n_p, FRONT_SLIP_ANGLE + 1))  # the front model's five outputs
-            response = np.empty((n_p, free.shape[1], n_c))
-            reference = np.empty((n_p, NUM_WEIGHTED_OUTPUTS))
-            self.predictor.predict_front_model(
-                a_cont, b_cont, c4, d4, self.bicycle.lf_m, float(vx_model), cfg.sample_time_s, state,
-                previous_steer_rad, demand_radps, float(preview_distance_m),
-                self.bicycle.side_slip_per_yaw_rate_s(vx_mps, rear_ratio), free, response, reference,
+            qs = np.empty((self._q_diag.size, n_moves))
+            hessian = np.empty((n_moves, n_moves))
+            a = np.empty_like(self._template)
+            _condense_response(
+                response, self._weighted, self._q_diag, self._input_hessian, self._template,
+                self._output_rows, qs, hessian, a,
             )
-        qs = np.empty((self._q_diag.size, n_moves))
-        hessian = np.empty((n_moves, n_moves))
+        else:
+            vx_model = float(model_speed_mps(vx_mps))
+            inputs, (response, qs, hessian, a) = self._front_model_parts(
+                vx_model, float(preview_distance_m), rear_ratio
+            )
+            free = np.empty((n_p, FRONT_SLIP_ANGLE + 1))  # the front model's five outputs
+            reference = np.empty((n_p, NUM_WEIGHTED_OUTPUTS))
+            self.predictor.front_free_response(
+                self._doublings, inputs, state, previous_steer_rad, demand_radps, vx_model,
+                float(preview_distance_m), self._side_slip_per_yaw_rate, free, reference,
+            )
         error = np.empty(self._q_diag.size)
-        a = np.empty_like(self._template)
         lower = np.empty_like(self._lower)
         upper = np.empty_like(self._upper)
         yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
         bounds = self._output_bounds
         bounds[self._yaw_rate_bound] = yaw_max
         previous = np.array([previous_steer_rad, previous_rear_rad][: self._angle_rows.size], dtype=float)
-        _condense(
-            response, free, reference, self._weighted, self._q_diag, self._input_hessian, qs, hessian, error,
-            self._template, self._lower, self._upper, self._output_rows, bounds, self._angle_rows,
-            self._angle_bounds, self._angle_rate_cumsum, previous, a, lower, upper,
+        _condense_free_response(
+            free, reference, self._weighted, self._lower, self._upper, self._output_rows, bounds,
+            self._angle_rows, self._angle_bounds, self._angle_rate_cumsum, previous, error, lower, upper,
         )
         gradient = 2.0 * (qs.T @ error)
         constant = float(error @ (self._q_diag * error))
