@@ -819,19 +819,23 @@ class OsqpCondensedSolver:
                 **settings,
             )
         else:
-            # osqp's public wrapper, although calling its extension object directly is faster
-            # (scripts/bench_mpc): the wrapper is the interface that survives osqp upgrades.
-            self._solver.update(q=q, l=lower, u=upper, Px=p_x, Ax=a_x)
+            # The wrapper's own update and solve go to its extension solver (``OSQP._solver``)
+            # after per-call work this QP does not need (clipping bounds already clipped,
+            # copies kept for derivatives, a namespace of every info field): called directly,
+            # the same C calls in the same order, hence the same iterates.
+            self._solver._solver.update_data_vec(q=q, l=lower, u=upper)
+            self._solver._solver.update_data_mat(P_x=p_x, P_i=None, A_x=a_x, A_i=None)
+        extension = self._solver._solver
         if self._warm is not None:
             # From the last accepted solution (OSQP would otherwise start from a failed iterate).
             x_warm = self._warm[0].copy()
             x_warm[n_c] /= slack_scale  # stored in metres
-            self._solver.warm_start(x=x_warm, y=self._warm[1])
-        result = self._solver.solve(raise_error=False)
-        info = result.info
+            extension.warm_start(x_warm, self._warm[1])
+        extension.solve()
+        info = extension.info
         status = str(info.status)
-        primal = np.array(result.x, dtype=float)
-        dual = np.array(result.y, dtype=float)
+        primal = np.array(extension.solution.x, dtype=float)
+        dual = np.array(extension.solution.y, dtype=float)
         # (On the few values a Python loop costs less than numpy's calls.)
         accepted = status in ACCEPTED_STATUSES and all(map(math.isfinite, primal.tolist()))
         if accepted:

@@ -258,9 +258,20 @@ def bench_scenario(sc: Scenario, repeats: int, sensing_delay_s: float = 0.0,
 #: The stages of a tick that :func:`print_tick_breakdown` times, in tick order.
 BREAKDOWN_STAGES = (
     "delay compensation", "yaw-rate preview", "QP build (model, prediction, condensing)",
-    "OSQP update (public API)", "OSQP warm start", "OSQP solve (public API)",
+    "OSQP update (P, A, q, l, u)", "OSQP warm start", "OSQP solve",
     "solver glue (OSQP data, result, objective)", "active constraint groups",
 )
+
+
+class TimedProxy:
+    """An object's attributes, some of them replaced (by timed versions of its methods)."""
+
+    def __init__(self, target: object, replaced: dict[str, object]) -> None:
+        self._target = target
+        self.__dict__.update(replaced)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._target, name)
 
 
 def print_tick_breakdown(inputs: list, config, repeats: int) -> None:
@@ -296,9 +307,14 @@ def print_tick_breakdown(inputs: list, config, repeats: int) -> None:
             tracker._compensate_delays = timed(BREAKDOWN_STAGES[0], tracker._compensate_delays)
             tracker._builder.build = timed(BREAKDOWN_STAGES[2], tracker._builder.build)
             tracker._solver.solve = timed("solver", tracker._solver.solve)
-            qp_solver = tracker._solver._solver
-            for method, stage in (("update", 3), ("warm_start", 4), ("solve", 5)):
-                setattr(qp_solver, method, timed(BREAKDOWN_STAGES[stage], getattr(qp_solver, method)))
+            # The extension solver's methods are read-only: a proxy times them.
+            wrapper = tracker._solver._solver
+            wrapper._solver = TimedProxy(wrapper._solver, {
+                "update_data_vec": timed(BREAKDOWN_STAGES[3], wrapper._solver.update_data_vec),
+                "update_data_mat": timed(BREAKDOWN_STAGES[3], wrapper._solver.update_data_mat),
+                "warm_start": timed(BREAKDOWN_STAGES[4], wrapper._solver.warm_start),
+                "solve": timed(BREAKDOWN_STAGES[5], wrapper._solver.solve),
+            })
             for inp in inputs[1:]:
                 per_tick.clear()
                 start = time.perf_counter()
