@@ -36,5 +36,5 @@ def test_a_cold_mpc_build_after_the_warm_up_loads_every_function_from_the_cache(
     assert swap.returncode == 0, swap.stderr
     counts = json.loads(swap.stdout.strip().splitlines()[-1])
     used = {name: c for name, c in counts.items() if c != [0, 0]}
-    assert "fdwev_control.mpc_model._front_free_response" in used, used
+    assert "fdwev_control.mpc_qp._front_tick" in used, used
     assert all(misses == 0 for _hits, misses in used.values()), f"compiled during the switch: {used}"

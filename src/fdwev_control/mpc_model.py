@@ -15,9 +15,9 @@ stalled for several control ticks' worth of budget, and even unloaded it is slow
 compiled loops (which spawn no threads).
 Roll-outs use repeated doubling of products instead of loops over steps (:func:`power_columns`).
 The front model's prediction is split by what each part depends on, each part one compiled
-call: ZOH and the input columns' roll-out on V_x (:meth:`Predictor.front_model_inputs`), C, D
-and S on V_x and L_eff (:meth:`Predictor.front_input_response`), the state's roll-out, the free
-response and the references on the tick (:meth:`Predictor.front_free_response`), so that a tick
+kernel: ZOH and the input columns' roll-out on V_x (:func:`fill_front_model_inputs`), C, D and
+S on V_x and L_eff (:func:`fill_front_input_response`), the state's roll-out, the free response
+and the references on the tick (:func:`fill_front_free_response`), so that a tick
 at the last tick's V_x or L_eff reuses the parts before (products of each column alone, hence the
 same bits); :func:`_predict_outputs` is the whole prediction for a given discrete model. The
 yaw-rate preview and the delay prediction up to its final contraction are compiled calls too:
@@ -307,6 +307,16 @@ class Predictor:
         self._columns_free_rear = np.empty((4, 4))
         self._no_rear_feedthrough = np.zeros(len(OUTPUT_NAMES))
 
+    @property
+    def input_lag(self) -> np.ndarray:
+        """``lag[i-1, j]``: the step-response index of S[i-1, :, j] (0: zero, j > i-1)."""
+        return self._input_lag
+
+    @property
+    def toeplitz_index(self) -> np.ndarray:
+        """Index into [0, w_0, .., w_{Np-1}] giving the demand convolution's Toeplitz matrix."""
+        return self._toeplitz_index
+
     def predict(
         self,
         model: DiscreteErrorModel,
@@ -339,75 +349,6 @@ class Predictor:
         )
         return free, response
 
-    def front_model_inputs(
-        self, a: np.ndarray, b: np.ndarray, sample_time_s: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The front model's parts that depend on V_x (and the rear ratio) only: the doubling
-        matrices ``Ad^(2^l)`` of :func:`power_columns` and ``Ad^n [b_steer, b_demand]``,
-        n = 0..Np, from the continuous A, B (``LinearBicycle.error_dynamics``), ZOH at T.
-        One compiled call (:func:`_front_model_inputs`)."""
-        n_p = self.prediction_horizon
-        doublings = np.empty((doubling_count(n_p), a.shape[0], a.shape[0]))
-        input_powers = np.empty((n_p + 1, a.shape[0], 2))
-        _front_model_inputs(a, b, float(sample_time_s), doublings, input_powers)
-        return doublings, input_powers
-
-    def front_input_response(
-        self, input_powers: np.ndarray, c4: np.ndarray, d4: np.ndarray, lf_m: float, vx_model_mps: float
-    ) -> FrontInputResponse:
-        """The parts that depend on V_x and L_eff only: C, D (:func:`_front_model_outputs` from
-        ``LinearBicycle.error_outputs``), ``C Ad^n [b_steer, b_demand]``, the steering step
-        response and S (Np, 5, Nc). One compiled call (:func:`_front_input_response`)."""
-        n_p, n_c = self.prediction_horizon, self.control_horizon
-        n_out, n_state = FRONT_SLIP_ANGLE + 1, input_powers.shape[1]
-        response = FrontInputResponse(
-            np.empty((n_out, n_state)), np.empty(n_out), np.empty((n_p + 1, n_out, 2)),
-            np.empty((n_p + 1, n_out)), np.empty((n_p, n_out, n_c)),
-        )
-        _front_input_response(
-            input_powers, c4, d4, float(lf_m), float(vx_model_mps), self._input_lag, response.c,
-            response.d_demand, response.input_outputs, response.step, response.response,
-        )
-        return response
-
-    def front_free_response(
-        self,
-        doublings: np.ndarray,
-        inputs: FrontInputResponse,
-        state: np.ndarray,
-        previous_steer_rad: float,
-        demand_radps: np.ndarray,
-        vx_model_mps: float,
-        preview_distance_m: float,
-        side_slip_per_yaw_rate_s: float,
-        free: np.ndarray,
-        reference: np.ndarray,
-    ) -> None:
-        """The per-tick rest of :meth:`predict` for the front model (:meth:`front_model_inputs`,
-        :meth:`front_input_response`) and :func:`reference_outputs`, into ``free`` (Np, 5) and
-        ``reference`` (Np, 4): ``Ad^n x(k)`` by the same doubling, the demand's convolution and
-        the free response, in one compiled call with :func:`_predict_outputs`' arithmetic."""
-        _front_free_response(
-            doublings, inputs.c, inputs.d_demand, inputs.input_outputs, inputs.step, state,
-            float(previous_steer_rad), demand_radps, self._toeplitz_index, float(vx_model_mps),
-            float(preview_distance_m), float(side_slip_per_yaw_rate_s), free, reference,
-        )
-
-
-@dataclass(frozen=True)
-class FrontInputResponse:
-    """What the front model's prediction needs from C and D at one V_x and L_eff
-    (:meth:`Predictor.front_input_response`); arrays not to be written to (ticks share them)."""
-
-    c: np.ndarray
-    d_demand: np.ndarray
-    #: ``C Ad^n [b_steer, b_demand]``, n = 0..Np.
-    input_outputs: np.ndarray
-    #: The output step response of delta_f (:func:`_step_response`).
-    step: np.ndarray
-    #: S (Np, 5, Nc).
-    response: np.ndarray
-
 
 def doubling_count(count: int) -> int:
     """How many doubling matrices ``Ad^(2^l)`` :func:`power_columns` uses for ``count`` powers."""
@@ -419,11 +360,13 @@ def doubling_count(count: int) -> int:
 
 
 @njit(cache=True)
-def _front_model_inputs(
+def fill_front_model_inputs(
     a: np.ndarray, b: np.ndarray, sample_time_s: float, doublings: np.ndarray, input_powers: np.ndarray
 ) -> None:
-    """:meth:`Predictor.front_model_inputs`: ZOH (:func:`_zoh_exponential`), the doubling
-    matrices of Ad (:func:`_fill_doublings`) and the input columns rolled out with them."""
+    """The front model's parts that depend on V_x (and the rear ratio) only, from the continuous
+    A, B (``LinearBicycle.error_dynamics``): ZOH at T (:func:`_zoh_exponential`), the doubling
+    matrices ``Ad^(2^l)`` of :func:`power_columns` (:func:`_fill_doublings`) and
+    ``Ad^n [b_steer, b_demand]``, n = 0..Np (``input_powers``)."""
     n = a.shape[0]
     phi = _zoh_exponential(a, b, sample_time_s)
     _fill_doublings(phi[:n, :n].copy(), doublings)
@@ -434,7 +377,7 @@ def _front_model_inputs(
 
 
 @njit(cache=True)
-def _front_input_response(
+def fill_front_input_response(
     input_powers: np.ndarray,
     c4: np.ndarray,
     d4: np.ndarray,
@@ -447,10 +390,11 @@ def _front_input_response(
     step: np.ndarray,
     response: np.ndarray,
 ) -> None:
-    """:meth:`Predictor.front_input_response`: C, D (:func:`_front_model_outputs`), the input
-    columns' outputs through :func:`blas_order_matmul` (each element's chain is that of the
+    """The parts that depend on V_x and L_eff only: C, D (:func:`_front_model_outputs` from
+    ``LinearBicycle.error_outputs``' ``c4``, ``d4``), the input columns' outputs ``C Ad^n
+    [b_steer, b_demand]`` through :func:`blas_order_matmul` (each element's chain is that of the
     column alone, so these are the bits of :func:`_predict_outputs`), the steering step response
-    and ``S[i-1, :, j] = step[i - j]``."""
+    (:func:`_step_response`) and S, ``S[i-1, :, j] = step[i - j]`` (Np, 5, Nc)."""
     n_out = c.shape[0]
     d = np.empty((n_out, 2))
     _front_model_outputs(c4, d4, lf_m, vx, c, d)
@@ -467,7 +411,7 @@ def _front_input_response(
 
 
 @njit(cache=True)
-def _front_free_response(
+def fill_front_free_response(
     doublings: np.ndarray,
     c: np.ndarray,
     d_demand: np.ndarray,
@@ -483,7 +427,9 @@ def _front_free_response(
     free: np.ndarray,
     reference: np.ndarray,
 ) -> None:
-    """:meth:`Predictor.front_free_response`: ``Ad^n x(k)`` (:func:`_apply_doublings`), its
+    """The per-tick rest of the front model's prediction (:func:`fill_front_model_inputs`,
+    :func:`fill_front_input_response`) and :func:`reference_outputs`, into ``free`` (Np, 5) and
+    ``reference`` (Np, 4): ``Ad^n x(k)`` by the same doubling (:func:`_apply_doublings`), its
     outputs, the demand's convolution with the lower-triangular Toeplitz matrix of w, the free
     response ``C Ad^i x(k) + step[i] u(k-1) + conv + d_demand w(k+i-1)`` in
     :func:`_free_and_step_response`'s order, and :func:`_fill_reference`."""

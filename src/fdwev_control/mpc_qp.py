@@ -41,10 +41,13 @@ from fdwev_control.mpc_model import (
     REAR_SLIP_ANGLE,
     YAW_RATE,
     DiscreteErrorModel,
-    FrontInputResponse,
     Predictor,
     blas_order_transposed_matmul,
     build_free_rear_error_model,
+    doubling_count,
+    fill_front_free_response,
+    fill_front_input_response,
+    fill_front_model_inputs,
     model_speed_mps,
     reference_outputs,
 )
@@ -407,6 +410,73 @@ def _condense_free_response(
                 upper[row] = bound - free[i, output]
 
 
+@njit(cache=True)
+def _front_tick(
+    rebuild_model: bool,
+    rebuild_response: bool,
+    a_cont: np.ndarray,
+    b_cont: np.ndarray,
+    sample_time_s: float,
+    c4: np.ndarray,
+    d4: np.ndarray,
+    lf_m: float,
+    vx: float,
+    preview_distance_m: float,
+    side_slip_per_yaw_rate_s: float,
+    input_lag: np.ndarray,
+    toeplitz_index: np.ndarray,
+    weighted: np.ndarray,
+    q_diag: np.ndarray,
+    input_hessian: np.ndarray,
+    template: np.ndarray,
+    output_rows: np.ndarray,
+    doublings: np.ndarray,
+    input_powers: np.ndarray,
+    c: np.ndarray,
+    d_demand: np.ndarray,
+    input_outputs: np.ndarray,
+    step: np.ndarray,
+    response: np.ndarray,
+    qs: np.ndarray,
+    hessian: np.ndarray,
+    a: np.ndarray,
+    state: np.ndarray,
+    previous_steer_rad: float,
+    demand_radps: np.ndarray,
+    free: np.ndarray,
+    reference: np.ndarray,
+    lower_template: np.ndarray,
+    upper_template: np.ndarray,
+    output_bounds: np.ndarray,
+    angle_rows: np.ndarray,
+    angle_bounds: np.ndarray,
+    angle_rate_cumsum: np.ndarray,
+    previous_angles: np.ndarray,
+    error: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> None:
+    """A front (or scheduled rear) steering tick's model, prediction and condensing in one call:
+    with ``rebuild_model`` :func:`fill_front_model_inputs`, with ``rebuild_response``
+    :func:`fill_front_input_response` and :func:`_condense_response` (S, Q S_w, N, A), then
+    :func:`fill_front_free_response` and :func:`_condense_free_response`."""
+    if rebuild_model:
+        fill_front_model_inputs(a_cont, b_cont, sample_time_s, doublings, input_powers)
+    if rebuild_response:
+        fill_front_input_response(
+            input_powers, c4, d4, lf_m, vx, input_lag, c, d_demand, input_outputs, step, response
+        )
+        _condense_response(response, weighted, q_diag, input_hessian, template, output_rows, qs, hessian, a)
+    fill_front_free_response(
+        doublings, c, d_demand, input_outputs, step, state, previous_steer_rad, demand_radps, toeplitz_index,
+        vx, preview_distance_m, side_slip_per_yaw_rate_s, free, reference,
+    )
+    _condense_free_response(
+        free, reference, weighted, lower_template, upper_template, output_rows, output_bounds, angle_rows,
+        angle_bounds, angle_rate_cumsum, previous_angles, error, lower, upper,
+    )
+
+
 class CondensedQpBuilder:
     """Builds each tick's :class:`CondensedQp` (model update included); static parts once."""
 
@@ -497,12 +567,20 @@ class CondensedQpBuilder:
         self._angle_rows = np.array([row for row, _, _ in axles], dtype=np.int64)
         self._angle_bounds = np.array([bound for _, bound, _ in axles])
         self._angle_rate_cumsum = np.array([cumsum for _, _, cumsum in axles])
-        # The front model's parts kept between ticks (:meth:`_front_model_parts`) and their keys.
+        # The front model's parts kept between ticks (:meth:`_front_model_parts`), their keys, and
+        # the work arrays they live in (the model's own, overwritten when it changes).
         self._model_key: tuple[float, float] | None = None
         self._response_key: tuple[float, float, float] | None = None
-        self._doublings = self._input_powers = np.empty(0)
+        n_out, n_state = FRONT_SLIP_ANGLE + 1, 4
+        self._doublings = np.empty((doubling_count(n_p), n_state, n_state))
+        self._input_powers = np.empty((n_p + 1, n_state, 2))
+        self._c = np.empty((n_out, n_state))
+        self._d_demand = np.empty(n_out)
+        self._input_outputs = np.empty((n_p + 1, n_out, 2))
+        self._step = np.empty((n_p + 1, n_out))
+        self._continuous = (np.zeros((n_state, n_state)), np.zeros((n_state, 2)))
+        self._outputs = (np.zeros((n_state, n_state)), np.zeros((n_state, 2)))
         self._side_slip_per_yaw_rate = math.nan
-        self._inputs: FrontInputResponse | None = None
         self._condensed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         # Compiles (or loads from numba's cache) the numba kernels now rather than on the first tick.
         self.build(np.zeros(4), 0.0, 10.0, 0.0, np.zeros(n_p))
@@ -545,40 +623,33 @@ class CondensedQpBuilder:
 
     def _front_model_parts(
         self, vx_model_mps: float, preview_distance_m: float, rear_ratio: float
-    ) -> tuple[FrontInputResponse, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        """Front or scheduled rear steering: what the prediction and the QP take from the model
-        alone, (C, D, S and the input roll-out's outputs; (S, Q S_w, N, constraint matrix)).
+    ) -> tuple[bool, bool, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Front or scheduled rear steering: whether this tick rebuilds the discretised model and
+        whether S with it, and the arrays of (S, Q S_w, N, constraint matrix).
 
         The discretised model and its input roll-out depend on the model speed and the rear
         ratio only, C, D, S and with them N, Q S_w and the constraint matrix on the preview
         distance too: each is rebuilt when its inputs change (the same values either way; a
-        tick at the last tick's V_x and L_eff skips them)."""
+        tick at the last tick's V_x and L_eff skips them). S, Q S_w, N and A are then new
+        arrays, not the last ones overwritten: earlier ticks' QPs hold those."""
         model_key = (vx_model_mps, rear_ratio)
-        if model_key != self._model_key:
-            a_cont, b_cont = self.bicycle.error_dynamics(vx_model_mps, rear_ratio)
-            self._doublings, self._input_powers = self.predictor.front_model_inputs(
-                a_cont, b_cont, self.config.sample_time_s
-            )
+        rebuild_model = model_key != self._model_key
+        if rebuild_model:
+            self._continuous = self.bicycle.error_dynamics(vx_model_mps, rear_ratio)
             self._side_slip_per_yaw_rate = self.bicycle.side_slip_per_yaw_rate_s(vx_model_mps, rear_ratio)
-            self._model_key, self._response_key = model_key, None
+            self._model_key = model_key
         response_key = (vx_model_mps, rear_ratio, preview_distance_m)
-        if self._inputs is None or self._condensed is None or response_key != self._response_key:
-            c4, d4 = self.bicycle.error_outputs(vx_model_mps, preview_distance_m, rear_ratio)
-            self._inputs = self.predictor.front_input_response(
-                self._input_powers, c4, d4, self.bicycle.lf_m, vx_model_mps
-            )
-            n_moves = self._input_hessian.shape[0]
-            # New arrays, not the last ones overwritten: earlier ticks' QPs hold those.
+        rebuild_response = rebuild_model or self._condensed is None or response_key != self._response_key
+        if rebuild_response:
+            self._outputs = self.bicycle.error_outputs(vx_model_mps, preview_distance_m, rear_ratio)
+            n_p, n_moves = self.config.prediction_horizon, self._input_hessian.shape[0]
             self._condensed = (
-                self._inputs.response, np.empty((self._q_diag.size, n_moves)), np.empty((n_moves, n_moves)),
-                np.empty_like(self._template),
-            )
-            _condense_response(
-                self._inputs.response, self._weighted, self._q_diag, self._input_hessian, self._template,
-                self._output_rows, *self._condensed[1:],
+                np.empty((n_p, FRONT_SLIP_ANGLE + 1, n_moves)), np.empty((self._q_diag.size, n_moves)),
+                np.empty((n_moves, n_moves)), np.empty_like(self._template),
             )
             self._response_key = response_key
-        return self._inputs, self._condensed
+        assert self._condensed is not None
+        return rebuild_model, rebuild_response, self._condensed
 
     def build(
         self,
@@ -600,6 +671,17 @@ class CondensedQpBuilder:
         if demand_radps.shape != (n_p,):
             raise ValueError(f"demand_radps must have {n_p} values, got shape {demand_radps.shape}")
         n_moves = self._input_hessian.shape[0]
+        error = np.empty(self._q_diag.size)
+        lower = np.empty_like(self._lower)
+        upper = np.empty_like(self._upper)
+        yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
+        bounds = self._output_bounds
+        bounds[self._yaw_rate_bound] = yaw_max
+        previous = np.array([previous_steer_rad, previous_rear_rad][: self._angle_rows.size], dtype=float)
+        bound_parts = (
+            self._lower, self._upper, bounds, self._angle_rows, self._angle_bounds, self._angle_rate_cumsum,
+            previous, error, lower, upper,
+        )
         if self.free_rear or model is not None:
             free, response, reference = self._predict(
                 model, state, previous_steer_rad, vx_mps, preview_distance_m, demand_radps, rear_ratio,
@@ -612,28 +694,27 @@ class CondensedQpBuilder:
                 response, self._weighted, self._q_diag, self._input_hessian, self._template,
                 self._output_rows, qs, hessian, a,
             )
+            _condense_free_response(
+                free, reference, self._weighted, self._lower, self._upper, self._output_rows, bounds,
+                self._angle_rows, self._angle_bounds, self._angle_rate_cumsum, previous, error, lower, upper,
+            )
         else:
             vx_model = float(model_speed_mps(vx_mps))
-            inputs, (response, qs, hessian, a) = self._front_model_parts(
-                vx_model, float(preview_distance_m), rear_ratio
+            preview_m = float(preview_distance_m)
+            rebuild_model, rebuild_response, (response, qs, hessian, a) = self._front_model_parts(
+                vx_model, preview_m, rear_ratio
             )
             free = np.empty((n_p, FRONT_SLIP_ANGLE + 1))  # the front model's five outputs
             reference = np.empty((n_p, NUM_WEIGHTED_OUTPUTS))
-            self.predictor.front_free_response(
-                self._doublings, inputs, state, previous_steer_rad, demand_radps, vx_model,
-                float(preview_distance_m), self._side_slip_per_yaw_rate, free, reference,
+            predictor = self.predictor
+            _front_tick(
+                rebuild_model, rebuild_response, *self._continuous, cfg.sample_time_s, *self._outputs,
+                self.bicycle.lf_m, vx_model, preview_m, self._side_slip_per_yaw_rate, predictor.input_lag,
+                predictor.toeplitz_index, self._weighted, self._q_diag, self._input_hessian, self._template,
+                self._output_rows, self._doublings, self._input_powers, self._c, self._d_demand,
+                self._input_outputs, self._step, response, qs, hessian, a, state, float(previous_steer_rad),
+                demand_radps, free, reference, *bound_parts,
             )
-        error = np.empty(self._q_diag.size)
-        lower = np.empty_like(self._lower)
-        upper = np.empty_like(self._upper)
-        yaw_max = cfg.yaw_rate_limit_radps(vx_mps)
-        bounds = self._output_bounds
-        bounds[self._yaw_rate_bound] = yaw_max
-        previous = np.array([previous_steer_rad, previous_rear_rad][: self._angle_rows.size], dtype=float)
-        _condense_free_response(
-            free, reference, self._weighted, self._lower, self._upper, self._output_rows, bounds,
-            self._angle_rows, self._angle_bounds, self._angle_rate_cumsum, previous, error, lower, upper,
-        )
         gradient = 2.0 * (qs.T @ error)
         constant = float(error @ (self._q_diag * error))
         if cfg.weight_input:
