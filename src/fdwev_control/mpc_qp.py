@@ -118,7 +118,8 @@ ACTIVE_RELATIVE_TOLERANCE = 1.0e-4
 @dataclass
 class CondensedQp:
     """One tick's QP: minimise ``dU^T N dU - dU^T M + constant + rho eps^2`` subject to
-    ``lower <= A [dU; eps] <= upper``."""
+    ``lower <= A [dU; eps] <= upper``. Its arrays are not to be written to: QPs of consecutive
+    ticks at the same V_x and L_eff share S, N and A (:meth:`CondensedQpBuilder.build`)."""
 
     hessian_n: np.ndarray
     gradient_m: np.ndarray
