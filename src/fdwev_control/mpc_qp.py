@@ -900,6 +900,12 @@ class OsqpCondensedSolver:
                 self._csc(self._p_mask, p_x.copy()), q, self._csc(self._a_mask, a_x.copy()), lower, upper,
                 **settings,
             )
+            if not all(hasattr(getattr(self._solver, "_solver", None), name)
+                       for name in ("update_data_vec", "update_data_mat", "warm_start", "solve")):
+                raise RuntimeError(
+                    f"osqp {osqp.__version__}: its wrapper has no extension solver (OSQP._solver) "
+                    "with the calls each tick makes; the MPC runs with the osqp of requirements.lock"
+                )
         else:
             # The wrapper's own update and solve go to its extension solver (``OSQP._solver``)
             # after per-call work this QP does not need (clipping bounds already clipped,
