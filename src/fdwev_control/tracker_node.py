@@ -18,13 +18,15 @@ is logged as an error, naming its entry point, and left out). It can be set whil
 (standard parameter services); an unknown name or an invalid value is refused with the reason at
 once. The callback only validates: the new controller (and its numba compile, cached on disk and
 warmed by ``scripts/setup``) is built on a worker thread while the old one keeps driving, and
-swapped in on the executor thread when it is ready. The build starts after the parameter call
-returns, so a batch (one ``set_parameters`` call: ``ros2 param load`` of a dump) gives one build
-and one log line. A controller that then fails to build is logged as an error, the node keeps the
-old one and sets its parameters back to the values it was built from. A steering mode change that
-comes with a build takes effect with the new controller. A switch is bumpless: the new controller
-is reset to the last command and the steering actuator's angle and rate limits
-(``steering_actuator.*`` of the vehicle file) keep the published command continuous.
+swapped in on the executor thread when it is ready (the other built-in controllers are built once,
+and thrown away, on a worker thread after the first answered step: numba's first use in the
+process is then neither on the way to the first step nor in a live switch). The build starts after
+the parameter call returns, so a batch (one ``set_parameters`` call: ``ros2 param load`` of a
+dump) gives one build and one log line. A controller that then fails to build is logged as an
+error, the node keeps the old one and sets its parameters back to the values it was built from. A
+steering mode change that comes with a build takes effect with the new controller. A switch is
+bumpless: the new controller is reset to the last command and the steering actuator's angle and
+rate limits (``steering_actuator.*`` of the vehicle file) keep the published command continuous.
 ``<name>.<field>`` parameters are declared from each controller's config dataclass (``cc.*`` from
 CcConfig, ``mpc.*`` from MpcConfig); its model fields (delays, adhesion) come from the vehicle
 file and the ``scenario``, or from a named ``model_mismatch`` override
@@ -89,7 +91,9 @@ from fdwev_common.model_mismatch import LoopModel, quantity_names
 from fdwev_common.param_schema import model_fields
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.plugin_registry import load_plugins
-from fdwev_control import cc_controller, mpc_controller
+from fdwev_common.vehicle_params import VehicleParams
+from fdwev_control import cc_controller
+from fdwev_control.mpc_config import MpcConfig
 from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
@@ -134,9 +138,17 @@ class TrackingRefusal(ValueError):
     """Valid inputs the tracker cannot command from (module docstring): answered by a refusal."""
 
 
+def _build_mpc(vehicle: VehicleParams, config: MpcConfig) -> PathTracker:
+    # Imported here: numba, OSQP and SciPy load only in a process that builds an MPC (a CC run's
+    # launcher and tracker start without them).
+    from fdwev_control.mpc_controller import MpcTracker
+
+    return MpcTracker(vehicle, config)
+
+
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
-    "mpc": ControllerPlugin(mpc_controller.MpcTracker, mpc_controller.MpcConfig),
+    "mpc": ControllerPlugin(_build_mpc, MpcConfig),
 }
 
 
@@ -167,6 +179,14 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
     specs = [
         *loop_model_specs(),
         ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(registry)),
+        ParamSpec(
+            "prime_after_first_step",
+            False,
+            "build the other built-in controllers once (numba's first use in the process) on a "
+            "worker thread after the first answered step, not before the node is ready: for lockstep "
+            "runs, where the sim waits for each step; in realtime it would delay steps early in the run",
+            read_only=True,
+        ),
         ParamSpec(
             "trajectory_max_age_s",
             0.0,
@@ -256,7 +276,11 @@ class TrackerNode(Node):
         self._steering_error = "no steering mode from the chassis yet (chassis/steering_mode)"
         self._mode_aware = False
         self._mode_received = False
-        self._prime_other_controllers()
+        self._prime_thread: threading.Thread | None = None
+        #: The other built-in controllers are primed once the first step is answered, or now.
+        self._prime_wanted = True
+        if not self._params["prime_after_first_step"]:
+            self._prime_other_controllers()
         #: The parameter values the running controller was built from (restored after a failed build).
         self._built_values = dict(self._params.values)
         self._reverting = False
@@ -313,13 +337,27 @@ class TrackerNode(Node):
         return None
 
     def _prime_other_controllers(self) -> None:
-        """Build each other built-in controller once, before the run: the first use of numba in the
-        process (its registries, the cached functions) then happens here, not on the build thread
-        of a live switch, where it would starve the executor of the interpreter lock."""
-        for name in BUILTIN_CONTROLLERS:
-            if name != self._controller_name:
+        """Build each other built-in controller once: the first use of numba in the process (its
+        imports, registries, the cached functions) then happens here, not on the build thread of
+        a live switch, where it would starve the executor of the interpreter lock. Before the
+        node is ready, or with ``prime_after_first_step`` on a worker thread from the first
+        answered step on (not on the way to the first step). The builds are thrown away."""
+        self._prime_wanted = False
+        names = [name for name in BUILTIN_CONTROLLERS if name != self._controller_name]
+        registry, model, values = self._registry, self._model, dict(self._params.values)
+
+        def prime() -> None:
+            for name in names:
                 with contextlib.suppress(ValueError):  # a bad value is refused when it is selected
-                    build_controller(self._registry, name, self._model, self._params.values)
+                    registry[name].build(model.vehicle, controller_config(registry, name, model, values))
+
+        if not self._params["prime_after_first_step"]:
+            prime()
+            return
+        sys.setswitchinterval(BUILD_SWITCH_INTERVAL_S)
+        self._prime_thread = threading.Thread(target=prime, name="controller_prime", daemon=True)
+        self._prime_thread.start()
+        self._build_timer.reset()
 
     @property
     def build_pending(self) -> bool:
@@ -332,7 +370,12 @@ class TrackerNode(Node):
             self._swap_built()
         if self._build_wanted and self._build_thread is None:
             self._start_build()
-        if not self.build_pending:
+        if self._prime_thread is not None and not self._prime_thread.is_alive():
+            self._prime_thread.join()
+            self._prime_thread = None
+            if self._build_thread is None:
+                sys.setswitchinterval(self._switch_interval_s)
+        if not self.build_pending and self._prime_thread is None:
             self._build_timer.cancel()
 
     def _start_build(self) -> None:
@@ -359,7 +402,8 @@ class TrackerNode(Node):
         """A build is done: swap it in bumplessly, or keep the old controller."""
         assert self._build_thread is not None and self._built is not None
         self._build_thread.join()
-        sys.setswitchinterval(self._switch_interval_s)
+        if self._prime_thread is None:
+            sys.setswitchinterval(self._switch_interval_s)
         (name, values, controller), self._built, self._build_thread = self._built, None, None
         if isinstance(controller, ValueError):
             self._refuse_build(name, values, str(controller))
@@ -515,6 +559,8 @@ class TrackerNode(Node):
         self._join.answer(stamp, (cmd, status))
         self._last_angle, self._last_cmd_ns = angle, stamp
         self._report(odom_msg, None)
+        if self._prime_wanted:
+            self._prime_other_controllers()
 
     def _command_mode(self) -> str:
         """The steering mode the commands name ("" for a controller that knows no modes)."""
@@ -531,6 +577,8 @@ class TrackerNode(Node):
         self._cmd_pub.publish(cmd)  # no ControllerStatus: the controller did not run
         self._join.answer(stamp, (cmd, None))
         self._report(odom_msg, reason)
+        if self._prime_wanted:
+            self._prime_other_controllers()
 
     def _tracking_input(
         self, stamp: int, odom_msg: OdometrySample, preview_msg: Any

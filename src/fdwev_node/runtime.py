@@ -21,6 +21,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+#: Names the file descriptor of a node process's start gate (set by the launcher,
+#: :class:`fdwev_tools.launch.Supervisor`): the process imports its modules, then waits there
+#: before it joins the graph.
+START_GATE_FD_ENV = "FDWEV_START_GATE_FD"
+
 #: Exceptions that mean "bad configuration" (parameter, scenario or vehicle file): the node says
 #: why and exits with status 2 instead of printing a traceback.
 CONFIGURATION_ERRORS: tuple[type[BaseException], ...] = (ValueError, ParameterException)
@@ -54,6 +59,27 @@ class StopRequest:
         self.requested = True
 
 
+def wait_for_start_gate() -> bool:
+    """Wait at the launcher's start gate, if this process has one: the launcher writes the run's
+    ROS domain id and a newline once its checks have passed (the node joins that domain), or
+    closes the gate when it refuses the run (False: the process ends without a node). True
+    without a gate."""
+    fd_text = os.environ.pop(START_GATE_FD_ENV, None)
+    if fd_text is None:
+        return True
+    fd = int(fd_text)
+    message = b""
+    try:
+        while not message.endswith(b"\n") and (chunk := os.read(fd, 16)):
+            message += chunk
+    finally:
+        os.close(fd)
+    if not message.endswith(b"\n"):
+        return False
+    os.environ["ROS_DOMAIN_ID"] = message.decode().strip()
+    return True
+
+
 def run_node(
     node_factory: Callable[[], Node],
     args: list[str] | None = None,
@@ -67,8 +93,14 @@ def run_node(
     Returns the process exit status: 0 after a normal stop (SIGINT or SIGTERM, see
     :class:`StopRequest`: the loop ends within one ``spin_once`` timeout), 2 on a configuration
     error (printed with ``label``). ``on_close`` runs before the node is destroyed (e.g. to close
-    a bag).
+    a bag). A process started behind a start gate (:func:`wait_for_start_gate`) whose
+    launcher refused the run returns 0 without a node.
     """
+    try:
+        if not wait_for_start_gate():
+            return 0
+    except KeyboardInterrupt:  # the launcher stopped before it opened the gate
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Node | None = None
     executor = None

@@ -44,6 +44,7 @@ import ctypes
 import functools
 import importlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -107,6 +108,7 @@ OPTION_OF_PARAMETER: dict[tuple[str, str], str] = {
     ("planner", "scenario"): "--scenario",
     ("planner", "set_speed_kmh"): "--speed-kmh",
     ("tracker", "controller"): "--controller",
+    ("tracker", "prime_after_first_step"): "--realtime",
     ("sim", "mode"): "--realtime",
     ("recorder", "bag_path"): "--out",
     ("sim", "vehicle_file"): "--plant-vehicle",
@@ -160,7 +162,9 @@ def write_run_params(
             "use_sim_time": False,  # the sim is the clock
         },
         "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
-        "tracker": {"controller": controller, "scenario": scenario},
+        # In lockstep the sim waits for every step: the tracker primes its other controllers
+        # after the first one, off the way to it.
+        "tracker": {"controller": controller, "scenario": scenario, "prime_after_first_step": not realtime},
         "chassis": {"scenario": scenario},
     }
     if bag_path is not None:
@@ -262,26 +266,59 @@ def _die_with_parent(launcher_pid: int) -> None:
 
 
 class Supervisor:
-    """Child processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace)."""
+    """Child processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace).
 
-    def __init__(self, log_dir: Path, domain_id: int, ros_arguments: list[str] | None = None) -> None:
+    ``domain_id`` None: each child waits at a start gate (:func:`fdwev_node.runtime.wait_for_start_gate`)
+    after its imports, before it joins the graph, until :meth:`open_gates` sends it the run's
+    domain; :meth:`close_gates` (a refused run) ends it without a node.
+    """
+
+    def __init__(self, log_dir: Path, domain_id: int | None, ros_arguments: list[str] | None = None) -> None:
         self.log_dir = log_dir
-        self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+        self.env = dict(os.environ) if domain_id is None else {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+        self.gated = domain_id is None
         self.ros_arguments = ros_arguments or []
         self.children: list[tuple[str, subprocess.Popen]] = []
+        self._gates: list[int] = []
 
     def start(self, spec: NodeSpec, params_file: Path) -> None:
+        from fdwev_node.runtime import START_GATE_FD_ENV
+
         log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - owned by the child
         cmd = [
             sys.executable, "-m", spec.module, "--ros-args",
             "-r", f"__node:={spec.name}", *self.ros_arguments, "--params-file", str(params_file),
         ]
-        proc = subprocess.Popen(
-            cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-            env=self.env, preexec_fn=functools.partial(_die_with_parent, os.getpid()),
-        )
-        log.close()
+        env, gate = self.env, None
+        if self.gated:
+            gate, write_end = os.pipe()
+            env = {**self.env, START_GATE_FD_ENV: str(gate)}
+            self._gates.append(write_end)
+        try:
+            proc = subprocess.Popen(
+                cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                start_new_session=True, env=env, pass_fds=() if gate is None else (gate,),
+                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
+            )
+        finally:
+            log.close()
+            if gate is not None:
+                os.close(gate)
         self.children.append((spec.name, proc))
+
+    def open_gates(self, domain_id: int) -> None:
+        """Let every gated child join the graph, in ``domain_id``."""
+        for write_end in self._gates:
+            with contextlib.suppress(OSError):  # a child that died already: dead_child reports it
+                os.write(write_end, f"{domain_id}\n".encode())
+            os.close(write_end)
+        self._gates = []
+
+    def close_gates(self) -> None:
+        """The run is refused: every child still at its gate ends without a node."""
+        for write_end in self._gates:
+            os.close(write_end)
+        self._gates = []
 
     def dead_child(self) -> tuple[str, int] | None:
         for name, proc in self.children:
@@ -297,6 +334,7 @@ class Supervisor:
         ``recorder_grace_s`` bounds the whole stop: the 1.5 s default keeps Ctrl-C within 2 s;
         after a normal end the recorder is given longer to write what it holds.
         """
+        self.close_gates()
         graph = [proc for name, proc in self.children if name != "recorder"]
         recorder = [proc for name, proc in self.children if name == "recorder"]
         deadline = time.monotonic() + max(recorder_grace_s, STOP_GRACE_S)
@@ -411,31 +449,40 @@ class GraphRun:
             params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
             realtime, self.bag_path, parameter_overrides, self.namespace,
         )
-        for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
-            load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
-        check_steering_mode(params)
         self.single_process = single_process
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
-        self.context = _init_rclpy(self.params_path, ros_arguments, domain_id)
-        self.domain_id = self.context.get_domain_id()
-        self.executor = make_executor(self.context)
+        specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
         self.log_dir = out_dir / f"{self.name}.logs"
-        self.log_dir.mkdir(exist_ok=True)
-        self.supervisor = Supervisor(self.log_dir, self.domain_id, ros_arguments)
-        # The launcher's node needs no sim time (it reads the run status): no /clock callback.
-        on_wall_time = [Parameter("use_sim_time", value=False)]
-        self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
-        self.watcher = RunWatcher(self.node)
-        self.executor.add_node(self.node)
+        self.supervisor = Supervisor(self.log_dir, None, ros_arguments)
+        if not single_process:
+            # The node processes start now, each held at its start gate before it joins the graph:
+            # their imports overlap the checks below, which a refusal ends without any node.
+            self.log_dir.mkdir(exist_ok=True)
+            for spec in specs:
+                self.supervisor.start(spec, self.params_path)
         self._nodes: list[Any] = []
-        self._next_graph_check = 0.0
-        if (foreign := self._foreign_graph()) is not None:
-            self.stop()
-            raise ForeignGraphError(self._foreign_message(foreign))
+        self.context = None
+        try:
+            for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
+                load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
+            check_steering_mode(params)
+            self.context = _init_rclpy(self.params_path, ros_arguments, domain_id)
+            self.domain_id = self.context.get_domain_id()
+            self.executor = make_executor(self.context)
+            # The launcher's node needs no sim time (it reads the run status): no /clock callback.
+            on_wall_time = [Parameter("use_sim_time", value=False)]
+            self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
+            self.watcher = RunWatcher(self.node)
+            self.executor.add_node(self.node)
+            self._next_graph_check = 0.0
+            if (foreign := self._foreign_graph()) is not None:
+                raise ForeignGraphError(self._foreign_message(foreign))
+        except BaseException:
+            self._refuse_start()
+            raise
         self.started = time.monotonic()
-        for spec in GRAPH:
-            if spec.name == "recorder" and not record:
-                continue
+        self.supervisor.open_gates(self.domain_id)
+        for spec in specs:
             if single_process:
                 if quiet:
                     import rclpy.logging
@@ -444,8 +491,22 @@ class GraphRun:
                 node = _load_node_class(spec)(context=self.context)
                 self._nodes.append(node)
                 self.executor.add_node(node)
-            else:
-                self.supervisor.start(spec, self.params_path)
+
+    def _refuse_start(self) -> None:
+        """Before the start: end the gated node processes (none joined the graph) and remove
+        their logs folder, and this process's ROS context."""
+        if hasattr(self, "node"):
+            self.stop()
+        else:
+            self.supervisor.stop_all()
+            if hasattr(self, "executor"):
+                self.executor.shutdown()
+            if self.context is not None:
+                import rclpy
+
+                with contextlib.suppress(Exception):
+                    rclpy.shutdown(context=self.context)
+        shutil.rmtree(self.log_dir, ignore_errors=True)
 
     def _foreign_graph(self) -> str | None:
         """Another graph's node in this run's domain and namespace, or a publisher on one of its
