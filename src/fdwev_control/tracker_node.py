@@ -18,13 +18,16 @@ is logged as an error, naming its entry point, and left out). It can be set whil
 (standard parameter services); an unknown name or an invalid value is refused with the reason at
 once. The callback only validates: the new controller (and its numba compile, cached on disk and
 warmed by ``scripts/setup``) is built on a worker thread while the old one keeps driving, and
-swapped in on the executor thread when it is ready. The build starts after the parameter call
-returns, so a batch (one ``set_parameters`` call: ``ros2 param load`` of a dump) gives one build
-and one log line. A controller that then fails to build is logged as an error, the node keeps the
-old one and sets its parameters back to the values it was built from. A steering mode change that
-comes with a build takes effect with the new controller. A switch is bumpless: the new controller
-is reset to the last command and the steering actuator's angle and rate limits
-(``steering_actuator.*`` of the vehicle file) keep the published command continuous.
+swapped in on the executor thread when it is ready (with ``prime_other_controllers`` the other
+built-in controllers are built once, and thrown away, before the node is ready: numba's first use
+in the process is then not on a live switch's build thread, where it would starve the executor).
+The build starts after the parameter call returns, so a batch (one ``set_parameters`` call:
+``ros2 param load`` of a dump) gives one build and one log line. A controller that then fails to build is
+logged as an error, the node keeps the old one and sets its parameters back to the values it was
+built from. A steering mode change that comes with a build takes effect with the new controller. A
+switch is bumpless: the new controller is reset to the last command and the steering actuator's
+angle and rate limits (``steering_actuator.*`` of the vehicle file) keep the published command
+continuous.
 ``<name>.<field>`` parameters are declared from each controller's config dataclass (``cc.*`` from
 CcConfig, ``mpc.*`` from MpcConfig); its model fields (delays, adhesion) come from the vehicle
 file and the ``scenario``, or from a named ``model_mismatch`` override
@@ -89,7 +92,9 @@ from fdwev_common.model_mismatch import LoopModel, quantity_names
 from fdwev_common.param_schema import model_fields
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_common.plugin_registry import load_plugins
-from fdwev_control import cc_controller, mpc_controller
+from fdwev_common.vehicle_params import VehicleParams
+from fdwev_control import cc_controller
+from fdwev_control.mpc_config import MpcConfig
 from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
@@ -134,9 +139,17 @@ class TrackingRefusal(ValueError):
     """Valid inputs the tracker cannot command from (module docstring): answered by a refusal."""
 
 
+def _build_mpc(vehicle: VehicleParams, config: MpcConfig) -> PathTracker:
+    # Imported here: numba, OSQP and SciPy load only in a process that builds an MPC (a CC run's
+    # launcher and tracker start without them).
+    from fdwev_control.mpc_controller import MpcTracker
+
+    return MpcTracker(vehicle, config)
+
+
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
-    "mpc": ControllerPlugin(mpc_controller.MpcTracker, mpc_controller.MpcConfig),
+    "mpc": ControllerPlugin(_build_mpc, MpcConfig),
 }
 
 
@@ -167,6 +180,14 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
     specs = [
         *loop_model_specs(),
         ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(registry)),
+        ParamSpec(
+            "prime_other_controllers",
+            True,
+            "build the other built-in controllers once before the node is ready (numba's first use "
+            "in the process), so that a live switch does not load them on its build thread while the "
+            "executor runs: for realtime runs; a lockstep sim waits for a switch's build anyway",
+            read_only=True,
+        ),
         ParamSpec(
             "trajectory_max_age_s",
             0.0,
@@ -256,7 +277,8 @@ class TrackerNode(Node):
         self._steering_error = "no steering mode from the chassis yet (chassis/steering_mode)"
         self._mode_aware = False
         self._mode_received = False
-        self._prime_other_controllers()
+        if self._params["prime_other_controllers"]:
+            self._prime_other_controllers()
         #: The parameter values the running controller was built from (restored after a failed build).
         self._built_values = dict(self._params.values)
         self._reverting = False
