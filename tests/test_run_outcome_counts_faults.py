@@ -32,9 +32,9 @@ def test_any_fault_counter_makes_a_reached_goal_degraded(name: str, key: str) ->
 
 def test_the_launcher_exits_4_on_a_degraded_goal_and_names_the_counts() -> None:
     watcher = launch.RunWatcher.__new__(launch.RunWatcher)
-    watcher.state, watcher.values, watcher.faults = "running", {}, {}
+    watcher.state, watcher.values, watcher.faults, watcher.run_id = "running", {}, {}, "this-run"
     chassis = status(contract.CHASSIS_STATUS, fallback_episodes="1", stale_steps="12", rejected_commands="0")
-    sim = status(contract.SIM_RUN_STATUS, run_state="goal_reached", sim_time_s="9.5")
+    sim = status(contract.SIM_RUN_STATUS, run_state="goal_reached", sim_time_s="9.5", run_id="this-run")
     watcher._on_diagnostics(SimpleNamespace(status=[chassis]))
     watcher._on_diagnostics(SimpleNamespace(status=[sim]))
     run = SimpleNamespace(watcher=watcher, executor=SimpleNamespace(spin_once=lambda timeout_sec: None),

@@ -62,6 +62,10 @@ PREVIEW_STATUS = "fdwev_preview: input"
 TRACKER_STATUS = "fdwev_tracker: input"
 CHASSIS_STATUS = "fdwev_chassis: allocation"
 RECORDER_STATUS = "fdwev_recorder: bag"
+#: The key of SIM_RUN_STATUS that names the run (the sim's ``run_id`` parameter): whoever judges
+#: a run reads only the statuses of its own, not those of an earlier graph still in flight in the
+#: domain.
+RUN_ID_KEY = "run_id"
 
 
 @dataclass(frozen=True)

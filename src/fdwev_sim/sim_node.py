@@ -9,7 +9,8 @@ steering angles; the wheel spin is in ``vehicle/wheel_states``; only while /tf h
 subscriber: a viewer, the recorder), ``vehicle/imu`` (sensor_msgs/Imu:
 yaw rate, body accelerations incl. gravity on z, as an accelerometer reports them),
 ``vehicle/wheel_states``
-(fdwev_msgs/WheelStates) and ``/diagnostics`` (status ``graph_contract.SIM_RUN_STATUS``).
+(fdwev_msgs/WheelStates) and ``/diagnostics`` (status ``graph_contract.SIM_RUN_STATUS``, naming
+the run by its ``run_id`` parameter).
 Subscribes ``chassis/wheel_cmd`` (fdwev_msgs/WheelCommand, raw: decoded by
 :class:`fdwev_node.cdr.CdrDecoder`; undecodable bytes are dropped and counted as
 ``rejected_commands``) and ``planning/active_goal``
@@ -140,6 +141,9 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
         ParamSpec("start_status_reader", "", "start stepping once this node (in the sim's "
                   "namespace; the launcher's run watcher) also reads /diagnostics ('': none)",
                   read_only=True, check=_start_status_reader_problem),
+        ParamSpec(contract.RUN_ID_KEY, "", "this run's identifier, reported in the /diagnostics run "
+                  "status (the launcher gives each run a unique one: its watcher reads no other "
+                  "graph's statuses)", read_only=True),
         ParamSpec("diagnostics_period_s", 0.1, "period of the /diagnostics run status (wall clock; "
                   "whoever follows the run sees its progress at this rate)",
                   0.01, 60.0, read_only=True, unit="s"),
@@ -555,6 +559,7 @@ class SimNode(Node):
         values["mode"] = self._mode
         values["plant"] = self._plant_name
         values["lockstep_stalls"] = str(self._stalls)
+        values[contract.RUN_ID_KEY] = self._params[contract.RUN_ID_KEY]
         values["real_time_factor"] = f"{self._real_time_factor():.2f}"
         status = DiagnosticStatus(
             level=_LEVELS[self._runner.run_state],

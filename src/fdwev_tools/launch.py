@@ -48,6 +48,7 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,6 +112,7 @@ OPTION_OF_PARAMETER: dict[tuple[str, str], str] = {
     ("recorder", "bag_path"): "--out",
     ("sim", "vehicle_file"): "--plant-vehicle",
     ("sim", "plant"): "--plant",
+    ("sim", contract.RUN_ID_KEY): "run identifier (a new one for each run)",
 }
 
 
@@ -137,10 +139,12 @@ def write_run_params(
     bag_path: Path | None,
     parameter_overrides: dict[str, dict[str, Any]] | None = None,
     namespace: str = "/",
+    run_id: str = "",
 ) -> dict[str, dict[str, Any]]:
     """This run's parameter file: the base file with the run's choices, then
     ``parameter_overrides`` (node -> parameter -> value), laid over it; a node's section is
     named by its fully qualified name in ``namespace`` (``sim`` in the root namespace).
+    ``run_id``: the sim's, which names the run in its run status (:class:`RunWatcher`).
 
     Every node with a model of the road reads the scenario itself (its road adhesion: the
     plant's, the MPC's lateral-acceleration bound, the chassis' friction circle).
@@ -158,6 +162,7 @@ def write_run_params(
             # The launcher's run watcher sees the run from its first status on.
             "start_status_reader": contract.SUPERVISOR_NODE,
             "use_sim_time": False,  # the sim is the clock
+            contract.RUN_ID_KEY: run_id,
         },
         "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
         "tracker": {"controller": controller, "scenario": scenario},
@@ -208,11 +213,15 @@ def namespace_arguments(namespace: str) -> list[str]:
 
 
 class RunWatcher:
-    """Follows the sim's run status (graph_contract.SIM_RUN_STATUS) on /diagnostics."""
+    """Follows the sim's run status (graph_contract.SIM_RUN_STATUS) on /diagnostics: only the one
+    that names ``run_id`` (graph_contract.RUN_ID_KEY). A status of another run (a graph started
+    before in the domain, whose messages may still be in flight) neither ends this run nor
+    places what a caller does mid-run."""
 
-    def __init__(self, node: Any) -> None:
+    def __init__(self, node: Any, run_id: str) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        self.run_id = run_id
         self.state = "waiting"
         self.values: dict[str, str] = {}
         #: The planner's reason when it has failed without a valid path: the car has nothing to follow.
@@ -230,6 +239,8 @@ class RunWatcher:
             with contextlib.suppress(ValueError):  # a foreign node's non-numeric value
                 fault_counts(status.name, values, self.faults)
             if status.name == contract.SIM_RUN_STATUS:
+                if values.get(contract.RUN_ID_KEY) != self.run_id:
+                    continue
                 self.values = values
                 self.state = self.values.get("run_state", self.state)
             elif status.name == contract.PLANNER_STATUS:
@@ -407,9 +418,11 @@ class GraphRun:
         if self.bag_path is not None and self.bag_path.exists():
             raise FileExistsError(f"{self.bag_path} exists: choose another --out or remove it")
         self.params_path = out_dir / f"{self.name}.params.yaml"
+        #: Names this run in the sim's run status (graph_contract.RUN_ID_KEY): unique on every host.
+        self.run_id = uuid.uuid4().hex
         params = write_run_params(
             params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
-            realtime, self.bag_path, parameter_overrides, self.namespace,
+            realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
         )
         for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
             load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
@@ -425,7 +438,7 @@ class GraphRun:
         # The launcher's node needs no sim time (it reads the run status): no /clock callback.
         on_wall_time = [Parameter("use_sim_time", value=False)]
         self.node = Node(contract.SUPERVISOR_NODE, context=self.context, parameter_overrides=on_wall_time)
-        self.watcher = RunWatcher(self.node)
+        self.watcher = RunWatcher(self.node, self.run_id)
         self.executor.add_node(self.node)
         self._nodes: list[Any] = []
         self._next_graph_check = 0.0
