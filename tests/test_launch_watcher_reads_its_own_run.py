@@ -22,8 +22,9 @@ class _Node:
         self.callback = callback
 
 
-def _sim_status(run_id: str, run_state: str, sim_time_s: str) -> SimpleNamespace:
-    values = {contract.RUN_ID_KEY: run_id, "run_state": run_state, "sim_time_s": sim_time_s, "steps": "1"}
+def _sim_status(run_id: str, run_state: str, sim_time_s: str, **more: str) -> SimpleNamespace:
+    values = {contract.RUN_ID_KEY: run_id, "run_state": run_state, "sim_time_s": sim_time_s, "steps": "1",
+              **more}
     status = SimpleNamespace(name=contract.SIM_RUN_STATUS,
                              values=[SimpleNamespace(key=k, value=v) for k, v in values.items()])
     return SimpleNamespace(status=[status])
@@ -46,3 +47,13 @@ def test_the_run_parameters_give_the_sim_the_runs_identifier(tmp_path: Path) -> 
     params = write_run_params(DEFAULT_PARAMS_FILE, tmp_path / "run.yaml", "short", "cc", 30.0, True, None,
                               run_id="this-run")
     assert params["sim"]["ros__parameters"][contract.RUN_ID_KEY] == "this-run"
+
+
+def test_the_fault_counts_of_another_runs_sim_are_not_this_runs() -> None:
+    node = _Node()
+    watcher = RunWatcher(node, "this-run")
+    node.callback(_sim_status("earlier-run", "running", "3.000", rejected_commands="3", command_timeouts="1"))
+    node.callback(_sim_status("this-run", "goal_reached", "9.500", rejected_commands="0",
+                              command_timeouts="0"))
+    assert watcher.fault_summary() == ""
+    assert watcher.state == "goal_reached"

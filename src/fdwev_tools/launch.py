@@ -222,9 +222,10 @@ def namespace_arguments(namespace: str) -> list[str]:
 
 class RunWatcher:
     """Follows the sim's run status (graph_contract.SIM_RUN_STATUS) on /diagnostics: only the one
-    that names ``run_id`` (graph_contract.RUN_ID_KEY). A status of another run (a graph started
-    before in the domain, whose messages may still be in flight) neither ends this run nor
-    places what a caller does mid-run."""
+    that names ``run_id`` (graph_contract.RUN_ID_KEY). A status of another run's sim (a graph
+    started before in the domain, whose messages may still be in flight) neither ends this run,
+    nor places what a caller does mid-run, nor adds to its fault counts. (The other nodes'
+    statuses carry no run id: a second graph in the domain and namespace is refused at the start.)"""
 
     def __init__(self, node: Any, run_id: str) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -244,11 +245,11 @@ class RunWatcher:
 
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
+            if status.name == contract.SIM_RUN_STATUS and values.get(contract.RUN_ID_KEY) != self.run_id:
+                continue  # another run's sim: neither its state nor its fault counts are this run's
             with contextlib.suppress(ValueError):  # a foreign node's non-numeric value
                 fault_counts(status.name, values, self.faults)
             if status.name == contract.SIM_RUN_STATUS:
-                if values.get(contract.RUN_ID_KEY) != self.run_id:
-                    continue
                 self.values = values
                 self.state = self.values.get("run_state", self.state)
             elif status.name == contract.PLANNER_STATUS:
@@ -473,15 +474,18 @@ class GraphRun:
         specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
         self.log_dir = out_dir / f"{self.name}.logs"
         self.supervisor = Supervisor(self.log_dir, None, ros_arguments)
-        if not single_process:
-            # The node processes start now, each held at its start gate before it joins the graph:
-            # their imports overlap the checks below, which a refusal ends without any node.
-            self.log_dir.mkdir(exist_ok=True)
-            for spec in specs:
-                self.supervisor.start(spec, self.params_path)
         self._nodes: list[Any] = []
         self.context = None
+        #: Whether this run made the logs folder (a refusal removes only its own).
+        self._made_log_dir = False
         try:
+            if not single_process:
+                # The node processes start now, each held at its start gate before it joins the
+                # graph: their imports overlap the checks below, which a refusal ends without a node.
+                self._made_log_dir = not self.log_dir.exists()
+                self.log_dir.mkdir(exist_ok=True)
+                for spec in specs:
+                    self.supervisor.start(spec, self.params_path)
             for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
                 load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
             check_steering_mode(params)
@@ -529,7 +533,8 @@ class GraphRun:
 
                 with contextlib.suppress(Exception):
                     rclpy.shutdown(context=self.context)
-        shutil.rmtree(self.log_dir, ignore_errors=True)
+        if self._made_log_dir:
+            shutil.rmtree(self.log_dir, ignore_errors=True)
 
     def _foreign_graph(self) -> str | None:
         """Another graph's node in this run's domain and namespace, or a publisher on one of its
