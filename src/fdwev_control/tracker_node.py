@@ -184,8 +184,8 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
             "prime_other_controllers",
             True,
             "build the other built-in controllers once before the node is ready (numba's first use "
-            "in the process), so that a live switch does not load them on its build thread while the "
-            "executor runs: for realtime runs; a lockstep sim waits for a switch's build anyway",
+            "in the process), so that a live switch takes effect at once and does not load them on "
+            "its build thread while the executor runs; off for runs that never switch (a sweep's)",
             read_only=True,
         ),
         ParamSpec(

@@ -114,7 +114,6 @@ OPTION_OF_PARAMETER: dict[tuple[str, str], str] = {
     ("planner", "scenario"): "--scenario",
     ("planner", "set_speed_kmh"): "--speed-kmh",
     ("tracker", "controller"): "--controller",
-    ("tracker", "prime_other_controllers"): "--realtime",
     ("sim", "mode"): "--realtime",
     ("recorder", "bag_path"): "--out",
     ("sim", "vehicle_file"): "--plant-vehicle",
@@ -172,8 +171,7 @@ def write_run_params(
             contract.RUN_ID_KEY: run_id,
         },
         "planner": {"scenario": scenario, "set_speed_kmh": float(speed_kmh)},
-        # In lockstep the sim waits for a live switch's build: no priming on the way to the start.
-        "tracker": {"controller": controller, "scenario": scenario, "prime_other_controllers": realtime},
+        "tracker": {"controller": controller, "scenario": scenario},
         "chassis": {"scenario": scenario},
     }
     if bag_path is not None:
