@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 from _pytest.mark.expression import Expression
 
+from fdwev_tools.dds_discovery import use_start_up_profile
 from fdwev_tools.domain_claim import DomainClaim, claim_domain_id
 
 if TYPE_CHECKING:
@@ -47,6 +48,9 @@ def _claim_domain_id() -> str:
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("FDWEV_TEST_DOMAIN_ID") or _claim_domain_id()
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+# The session's participants (a launcher's among them) and node processes use the launcher's
+# start-up profile, as a launch does: Fast DDS reads it at a process's first participant.
+use_start_up_profile()
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 

@@ -62,6 +62,7 @@ from fdwev_common.config_files import ConfigError, read_yaml
 from fdwev_common.scenario import load_scenario, scenario_path
 from fdwev_common.vehicle_params import CONFIG_DIR, load_vehicle_params
 from fdwev_tools.arguments import OneLineParser, output_folder_problem, positive_finite_problem
+from fdwev_tools.dds_discovery import use_start_up_profile
 from fdwev_tools.ros_domain import DOMAIN_IDS
 
 DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
@@ -471,6 +472,7 @@ class GraphRun:
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
         specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
         self.log_dir = out_dir / f"{self.name}.logs"
+        use_start_up_profile()  # before this process's participant and its children (dds_discovery)
         self.supervisor = Supervisor(self.log_dir, None, ros_arguments)
         self._nodes: list[Any] = []
         self.context = None
