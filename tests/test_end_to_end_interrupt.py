@@ -19,21 +19,59 @@ from fdwev_tools.run_data import load_run
 pytestmark = pytest.mark.ros  # the launcher and its node processes
 
 
-def _processes_mentioning(text: str) -> list[str]:
-    out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True, check=True).stdout
-    return [line for line in out.splitlines() if text in line and "ps -eo" not in line]
+def _stat(pid: int) -> tuple[int, str, str] | None:
+    """(parent pid, command name, state) of a live process, None when it is gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    name = text[text.index("(") + 1:text.rindex(")")]
+    state, ppid = text[text.rindex(")") + 2:].split()[:2]
+    return int(ppid), name, state
 
 
-def _node_processes(out: Path) -> list[str]:
-    """The run's node processes once exec'd (a child between fork and exec still shows the
-    launcher's command line)."""
-    return [line for line in _processes_mentioning(str(out)) if "--params-file" in line]
+def _graph_processes(launcher_pid: int) -> dict[int, str]:
+    """The launcher's descendants (its fork server and the node processes) by pid: command name."""
+    parents = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and (stat := _stat(int(entry.name))) is not None:
+            parents[int(entry.name)] = stat
+    found, frontier = {}, [launcher_pid]
+    while frontier:
+        parent = frontier.pop()
+        for pid, (ppid, name, _) in parents.items():
+            if ppid == parent and pid not in found:
+                found[pid] = name
+                frontier.append(pid)
+    return found
 
 
-def _kill_leftovers(out: Path) -> None:
-    for line in _processes_mentioning(str(out)):
+def _node_processes(launcher_pid: int) -> dict[int, str]:
+    """The run's node processes (named ``fdwev-<node>`` by the fork server)."""
+    return {pid: name for pid, name in _graph_processes(launcher_pid).items() if name.startswith("fdwev-")}
+
+
+def _still_running(processes: dict[int, str]) -> list[str]:
+    """Those of ``processes`` that still run (the same pid and command name, not a zombie)."""
+    left = []
+    for pid, name in processes.items():
+        stat = _stat(pid)
+        if stat is not None and stat[1] == name and stat[2] != "Z":
+            left.append(f"{pid} {name}")
+    return left
+
+
+def _kill_leftovers(processes: dict[int, str]) -> None:
+    for line in _still_running(processes):
         with contextlib.suppress(ProcessLookupError, ValueError):
             os.kill(int(line.split()[0]), signal.SIGKILL)
+
+
+def _wait_gone(processes: dict[int, str], within_s: float) -> list[str]:
+    deadline = time.monotonic() + within_s
+    while (left := _still_running(processes)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
 
 
 def _recorded_odometry(bag: Path) -> int:
@@ -56,6 +94,7 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
     )
     bag = out / "cc_30kmh"
+    graph: dict[int, str] = {}
     try:
         try:
             deadline = time.monotonic() + 60.0
@@ -64,7 +103,8 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
                 assert launcher.poll() is None, launcher.stderr.read().decode()
                 assert time.monotonic() < deadline, "the run did not start recording"
                 time.sleep(0.1)
-            assert len(_node_processes(out)) == 6  # the six nodes run
+            graph = _graph_processes(launcher.pid)
+            assert len(_node_processes(launcher.pid)) == 6, graph  # the six nodes run
             interrupted = time.monotonic()
             launcher.send_signal(signal.SIGINT)
             code = launcher.wait(timeout=10.0)
@@ -82,9 +122,9 @@ def test_ctrl_c_stops_every_node_quickly_and_keeps_the_bag(tmp_path: Path) -> No
         # About 1.5 s by design; the bound leaves slack for a loaded 2-core machine and still catches
         # the normal-end path, which gives the recorder up to 10 s.
         assert stop_s < 5.0
-        assert _processes_mentioning(str(out)) == []
+        assert _still_running(graph) == []
     finally:
-        _kill_leftovers(out)  # a failed test must not leave a graph on the session's domain
+        _kill_leftovers(graph)  # a failed test must not leave a graph on the session's domain
     run = load_run(bag)
     assert run.message_counts["/vehicle/odom"] >= 50  # about 1 s of a 0.02 s loop, at least
     assert run.trajectory is not None
@@ -96,21 +136,20 @@ def test_a_killed_launcher_leaves_no_node_behind(tmp_path: Path) -> None:
         [sys.executable, "-m", "fdwev_tools.launch", "--scenario", "short", "--realtime", "--out", str(out)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )
+    graph: dict[int, str] = {}
     try:
         deadline = time.monotonic() + 60.0
-        while len(_node_processes(out)) < 6:
+        while len(_node_processes(launcher.pid)) < 6:
             assert launcher.poll() is None and time.monotonic() < deadline, "the nodes did not start"
             time.sleep(0.1)
+        graph = _graph_processes(launcher.pid)
         launcher.kill()
         launcher.wait()
-        deadline = time.monotonic() + 10.0
-        while _processes_mentioning(str(out)) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert _processes_mentioning(str(out)) == []
+        assert _wait_gone(graph, within_s=10.0) == []
     finally:
         launcher.kill()
         launcher.wait()
-        _kill_leftovers(out)  # a failed test must not leave a graph on the session's domain
+        _kill_leftovers(graph)  # a failed test must not leave a graph on the session's domain
 
 
 def test_sigint_stops_a_launcher_started_with_a_plain_ampersand(tmp_path: Path) -> None:
@@ -121,17 +160,20 @@ def test_sigint_stops_a_launcher_started_with_a_plain_ampersand(tmp_path: Path) 
     shell = subprocess.Popen(["bash", "-c", script, sys.executable, str(out), str(log)],
                              stdout=subprocess.PIPE, text=True, start_new_session=True)
     launcher_pid = int(shell.stdout.readline())
+    graph: dict[int, str] = {}
     try:
         deadline = time.monotonic() + 60.0
         while "running:" not in (log.read_text() if log.exists() else ""):
             assert shell.poll() is None and time.monotonic() < deadline, "the run did not start"
             time.sleep(0.1)
+        graph = _graph_processes(launcher_pid)
+        assert len(_node_processes(launcher_pid)) == 6, graph
         os.kill(launcher_pid, signal.SIGINT)
         assert shell.wait(timeout=10.0) == 130, log.read_text()
         assert "interrupted; all nodes stopped" in log.read_text()
-        assert _processes_mentioning(str(out)) == []
+        assert _still_running(graph) == []
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.kill(launcher_pid, signal.SIGKILL)  # its nodes follow (they die with their parent)
         shell.wait()
-        _kill_leftovers(out)
+        _kill_leftovers(graph)

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import ctypes
 import functools
 import importlib
 import os
@@ -63,6 +62,7 @@ from fdwev_common.scenario import load_scenario, scenario_path
 from fdwev_common.vehicle_params import CONFIG_DIR, load_vehicle_params
 from fdwev_tools.arguments import OneLineParser, output_folder_problem, positive_finite_problem
 from fdwev_tools.dds_discovery import use_start_up_profile
+from fdwev_tools.fork_server import ForkedProcess, ForkServer, die_with_parent
 from fdwev_tools.ros_domain import DOMAIN_IDS
 
 DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
@@ -85,7 +85,9 @@ LOCKSTEP_TOPICS = (
     contract.PREVIEW, contract.STEERING_CMD, contract.WHEEL_CMD,
 )
 STOP_GRACE_S = 1.5
-PR_SET_PDEATHSIG = 1
+#: The fork server's log in a run's logs folder, and its name where it is reported as a child.
+FORK_SERVER_LOG = "fork_server.log"
+FORK_SERVER_NAME = "fork server"
 #: After a normal end, how long the recorder may take to write and close its bag [s].
 RECORDER_CLOSE_S = 10.0
 
@@ -269,56 +271,40 @@ class RunWatcher:
         )
 
 
-def _die_with_parent(launcher_pid: int) -> None:
-    """In the child before exec: SIGTERM when the launcher dies, even by SIGKILL (Linux), so
-    a killed launcher leaves no node behind. A launcher that died between the fork and the
-    prctl would never send it: the child then ends at once."""
-    with contextlib.suppress(OSError, AttributeError):
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != launcher_pid:
-        os._exit(1)
-
-
 class Supervisor:
-    """Child processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace).
+    """The node processes of one run: start, watch, stop (SIGINT, then SIGKILL after a grace).
 
-    ``domain_id`` None: each child waits at a start gate (:func:`fdwev_node.runtime.wait_for_start_gate`)
-    after its imports, before it joins the graph, until :meth:`open_gates` sends it the run's
-    domain; :meth:`close_gates` (a refused run) ends it without a node.
+    The processes are forked by one :class:`fdwev_tools.fork_server.ForkServer`, which imports
+    the run's node modules once (``modules``). Each waits at a start gate
+    (:func:`fdwev_node.runtime.wait_for_start_gate`) before it joins the graph, until
+    :meth:`open_gates` sends it the run's domain; :meth:`close_gates` (a refused run) ends it
+    without a node.
     """
 
-    def __init__(self, log_dir: Path, domain_id: int | None, ros_arguments: list[str] | None = None) -> None:
+    def __init__(self, log_dir: Path, modules: list[str], ros_arguments: list[str] | None = None) -> None:
         self.log_dir = log_dir
-        self.env = dict(os.environ) if domain_id is None else {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
-        self.gated = domain_id is None
+        self.modules = modules
         self.ros_arguments = ros_arguments or []
-        self.children: list[tuple[str, subprocess.Popen]] = []
+        self.children: list[tuple[str, ForkedProcess]] = []
         self._gates: list[int] = []
+        self._server: ForkServer | None = None
+        self._opened = False
 
     def start(self, spec: NodeSpec, params_file: Path) -> None:
-        from fdwev_node.runtime import START_GATE_FD_ENV
-
-        log = open(self.log_dir / f"{spec.name}.log", "wb")  # noqa: SIM115 - owned by the child
-        cmd = [
-            sys.executable, "-m", spec.module, "--ros-args",
-            "-r", f"__node:={spec.name}", *self.ros_arguments, "--params-file", str(params_file),
-        ]
-        env, gate = self.env, None
-        if self.gated:
-            gate, write_end = os.pipe()
-            env = {**self.env, START_GATE_FD_ENV: str(gate)}
-            self._gates.append(write_end)
-        try:
-            proc = subprocess.Popen(
-                cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                start_new_session=True, env=env, pass_fds=() if gate is None else (gate,),
-                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
+        if self._server is None:
+            self._server = ForkServer(
+                self.modules, str(self.log_dir / FORK_SERVER_LOG), dict(os.environ),
+                functools.partial(die_with_parent, os.getpid()),
             )
+        argv = ["--ros-args", "-r", f"__node:={spec.name}", *self.ros_arguments,
+                "--params-file", str(params_file)]
+        gate, write_end = os.pipe()
+        self._gates.append(write_end)
+        try:
+            with open(self.log_dir / f"{spec.name}.log", "wb") as log:
+                proc = self._server.fork(spec.name, spec.module, argv, log.fileno(), gate)
         finally:
-            log.close()
-            if gate is not None:
-                os.close(gate)
+            os.close(gate)
         self.children.append((spec.name, proc))
 
     def open_gates(self, domain_id: int) -> None:
@@ -328,6 +314,9 @@ class Supervisor:
                 os.write(write_end, f"{domain_id}\n".encode())
             os.close(write_end)
         self._gates = []
+        self._opened = True
+        if self._server is not None:
+            self._server.end_requests()
 
     def close_gates(self) -> None:
         """The run is refused: every child still at its gate ends without a node."""
@@ -336,10 +325,14 @@ class Supervisor:
         self._gates = []
 
     def dead_child(self) -> tuple[str, int] | None:
+        """The first node process that has ended (its name, exit status), or the fork server
+        when it ended before its nodes could be reported."""
         for name, proc in self.children:
             code = proc.poll()
             if code is not None:
                 return name, code
+        if self._server is not None and (code := self._server.process.poll()) is not None:
+            return FORK_SERVER_NAME, code
         return None
 
     def stop_all(self, recorder_grace_s: float = STOP_GRACE_S) -> None:
@@ -350,23 +343,33 @@ class Supervisor:
         after a normal end the recorder is given longer to write what it holds.
         """
         self.close_gates()
+        if self._server is None:
+            return
+        if not self._opened:
+            # A refused run: no node joined the graph. The server goes at once, and the children
+            # it forked (at their closed gates) follow by their parent-death signal.
+            self._server.kill()
+            return
+        self._server.end_requests()
         graph = [proc for name, proc in self.children if name != "recorder"]
         recorder = [proc for name, proc in self.children if name == "recorder"]
         deadline = time.monotonic() + max(recorder_grace_s, STOP_GRACE_S)
         self._interrupt_and_wait(graph, time.monotonic() + 0.6 * STOP_GRACE_S)
         self._interrupt_and_wait(recorder, deadline)
         for proc in graph + recorder:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                proc.wait(timeout=0.5)
+            if proc.poll() is None and (pid := proc.known_pid()) is not None:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(pid, signal.SIGKILL)
+        # Ends once its children have; killed (and with it, by their parent-death signal, any
+        # child it had not forked or reported yet) if it lingers.
+        self._server.stop(timeout_s=0.5)
 
     @staticmethod
-    def _interrupt_and_wait(procs: list[subprocess.Popen], deadline: float) -> None:
+    def _interrupt_and_wait(procs: list[ForkedProcess], deadline: float) -> None:
         for proc in procs:
-            if proc.poll() is None:
+            if proc.poll() is None and (pid := proc.known_pid()) is not None:
                 with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGINT)
+                    os.killpg(pid, signal.SIGINT)
         for proc in procs:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 proc.wait(timeout=max(0.0, deadline - time.monotonic()))
@@ -473,7 +476,7 @@ class GraphRun:
         specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
         self.log_dir = out_dir / f"{self.name}.logs"
         use_start_up_profile()  # before this process's participant and its children (dds_discovery)
-        self.supervisor = Supervisor(self.log_dir, None, ros_arguments)
+        self.supervisor = Supervisor(self.log_dir, [spec.module for spec in specs], ros_arguments)
         self._nodes: list[Any] = []
         self.context = None
         #: Whether this run made the logs folder (a refusal removes only its own).

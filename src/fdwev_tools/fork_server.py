@@ -1,0 +1,324 @@
+"""One process that imports the graph's node modules once and forks each node process from them.
+
+A graph of one process per node used to start six Pythons, and each imported rclpy, numpy, the
+message packages and its own cores (NumPy, SciPy, numba, OSQP) by itself: about half of the CPU
+time before the first step, on a machine that has two cores. The launcher
+(:class:`fdwev_tools.launch.Supervisor`) now starts this server at once; it imports every node
+module of the run, then forks one child per node. A child is a process of its own, as before: its
+own session and process group, its own log file, its own ROS context and DDS participant, its own
+start gate; it runs its module's ``main`` with the command line a ``python -m MODULE`` process
+would have had. Only the imports are shared (copy-on-write pages), and nothing is created before
+the fork that a child could share with another: no thread, no ROS context.
+
+The server is the children's parent, so it reaps them and reports each one's exit status to the
+launcher, which sees them through :class:`ForkedProcess`, the part of ``subprocess.Popen`` that it
+uses. A child gets SIGTERM when the server dies, and the server when the launcher dies, so a
+killed launcher still leaves no node behind.
+
+Protocol, on a SOCK_SEQPACKET socket pair: the launcher sends one JSON request per node
+(``name``, ``module``, ``argv``) with two file descriptors, its log file and its start gate's
+read end; the server answers ``{"name", "pid"}`` once forked and ``{"pid", "exit"}`` once reaped
+(``exit`` as ``Popen.returncode``: negative for a signal). The launcher closing its end ends the
+requests; the server exits once every child has ended.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import importlib
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+#: Names the file descriptor of the server's end of the socket pair.
+SERVER_FD_ENV = "FDWEV_FORK_SERVER_FD"
+#: Largest request or answer [bytes] (a request carries a node's command line).
+MESSAGE_BYTES = 65536
+PR_SET_NAME = 15
+PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class ForkRequest:
+    """What one node process is: its name, module, command line and the descriptors it gets."""
+
+    name: str
+    module: str
+    argv: list[str]
+    log_fd: int
+    gate_fd: int
+
+
+def _prctl(option: int, value: int | bytes) -> None:
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(option, value)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """In a child, before it runs anything: SIGTERM when its parent dies, even by SIGKILL (Linux),
+    so a killed launcher leaves no node behind. A parent that died between the fork and the prctl
+    would never send it: the child then ends at once."""
+    _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _send(sock: socket.socket, message: dict) -> None:
+    with contextlib.suppress(OSError):  # the launcher is gone: its children end with it
+        sock.send(json.dumps(message).encode())
+
+
+def _reap(sock: socket.socket, children: set[int]) -> None:
+    """Report every child that has ended, without waiting for the others."""
+    while children:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            children.clear()
+            return
+        if pid == 0:
+            return
+        children.discard(pid)
+        _send(sock, {"pid": pid, "exit": os.waitstatus_to_exitcode(status)})
+
+
+def serve(sock: socket.socket) -> ForkRequest | None:
+    """Fork a child per request until the launcher closes its end, then reap the children.
+
+    Returns None in the server once every child has ended, and the child's request in a child:
+    the fork returns from here, so that the child unwinds the server's frames before its node
+    runs."""
+    wake_read, wake_write = os.pipe()
+    os.set_blocking(wake_write, False)
+    signal.signal(signal.SIGCHLD, lambda _signum, _frame: None)
+    signal.set_wakeup_fd(wake_write)
+    children: set[int] = set()
+    requests_open = True
+    while requests_open or children:
+        ready, _, _ = select.select([sock, wake_read] if requests_open else [wake_read], [], [])
+        if wake_read in ready:
+            with contextlib.suppress(BlockingIOError):
+                os.read(wake_read, 512)
+        _reap(sock, children)
+        if not requests_open or sock not in ready:
+            continue
+        try:
+            data, fds, _, _ = socket.recv_fds(sock, MESSAGE_BYTES, 2)
+        except ConnectionResetError:
+            data, fds = b"", []
+        if not data:
+            requests_open = False
+            continue
+        fields = json.loads(data)
+        request = ForkRequest(fields["name"], fields["module"], fields["argv"], fds[0], fds[1])
+        with warnings.catch_warnings():
+            # Python 3.12+ warns of any thread at a fork. The server's are OpenBLAS's pools (its
+            # fork handler stops them around the fork; the child starts its own) and LTTng-UST's
+            # listeners of the ROS libraries (a child has none: it is not traced).
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
+        if pid == 0:
+            signal.set_wakeup_fd(-1)
+            signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+            for fd in (wake_read, wake_write):
+                os.close(fd)
+            return request
+        children.add(pid)
+        for fd in fds:
+            os.close(fd)
+        _send(sock, {"name": request.name, "pid": pid})
+    return None
+
+
+def run_child(request: ForkRequest, server_pid: int, sock: socket.socket) -> int:
+    """In a forked child: become the node process ``python -m MODULE ARGV`` would have been."""
+    sock.close()
+    die_with_parent(server_pid)
+    os.setsid()
+    _prctl(PR_SET_NAME, f"fdwev-{request.name}"[:15].encode())
+    devnull = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(devnull, 0)
+    os.close(devnull)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    for target in (1, 2):
+        os.dup2(request.log_fd, target)
+    os.close(request.log_fd)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    from fdwev_node.runtime import START_GATE_FD_ENV
+
+    os.environ[START_GATE_FD_ENV] = str(request.gate_fd)
+    sys.argv = [request.module, *request.argv]
+    try:
+        module = importlib.import_module(request.module)
+        status = module.main()
+    except SystemExit as exc:
+        status = exc.code
+    except BaseException:  # as an uncaught exception ends ``python -m``: the traceback, status 1
+        traceback.print_exc()
+        return 1
+    if status is None or isinstance(status, int):
+        return status or 0
+    print(status, file=sys.stderr)
+    return 1
+
+
+def main() -> int:
+    """``python -m fdwev_tools.fork_server MODULE...``: import the modules, then serve."""
+    sock = socket.socket(fileno=int(os.environ.pop(SERVER_FD_ENV)))
+    server_pid = os.getpid()
+    for module in sys.argv[1:]:
+        # A module that fails to import fails again in its child, into the node's own log.
+        with contextlib.suppress(Exception):
+            importlib.import_module(module)
+    request = serve(sock)
+    if request is None:
+        return 0
+    return run_child(request, server_pid, sock)
+
+
+class ForkServer:
+    """The launcher's side: start the server, ask it for node processes, follow their ends."""
+
+    def __init__(self, modules: list[str], log_path: str, env: dict[str, str],
+                 preexec_fn: Callable[[], None] | None = None) -> None:
+        self._sock, server_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        with open(log_path, "wb") as log:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", __name__, *modules], stdout=log, stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL, start_new_session=True,
+                env={**env, SERVER_FD_ENV: str(server_end.fileno())},
+                pass_fds=(server_end.fileno(),), preexec_fn=preexec_fn,
+            )
+        server_end.close()
+        self._pids: dict[str, int] = {}
+        self._exits: dict[int, int] = {}
+        self._closed = False
+
+    def fork(self, name: str, module: str, argv: list[str], log_fd: int, gate_fd: int) -> ForkedProcess:
+        """Ask for one node process; the caller keeps (and closes) its descriptors."""
+        message = json.dumps({"name": name, "module": module, "argv": argv}).encode()
+        socket.send_fds(self._sock, [message], [log_fd, gate_fd])
+        return ForkedProcess(self, name, argv)
+
+    def end_requests(self) -> None:
+        """No more nodes: the server ends once its children have."""
+        if not self._closed:
+            self._closed = True
+            with contextlib.suppress(OSError):
+                self._sock.shutdown(socket.SHUT_WR)
+
+    def read(self, timeout_s: float) -> bool:
+        """Take the server's answers that arrive within ``timeout_s``; False once it is gone."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self._sock.fileno() < 0:  # closed by stop() or kill()
+                return False
+            ready, _, _ = select.select([self._sock], [], [], max(0.0, deadline - time.monotonic()))
+            if not ready:
+                return True
+            try:
+                data = self._sock.recv(MESSAGE_BYTES)
+            except OSError:
+                data = b""
+            if not data:
+                return False
+            answer = json.loads(data)
+            if "exit" in answer:
+                self._exits[answer["pid"]] = answer["exit"]
+            else:
+                self._pids[answer["name"]] = answer["pid"]
+            deadline = time.monotonic()  # take what is there, wait no more
+
+    def pid_of(self, name: str, timeout_s: float) -> int | None:
+        deadline = time.monotonic() + timeout_s
+        while name not in self._pids:
+            if not self.read(max(0.0, deadline - time.monotonic())) or time.monotonic() >= deadline:
+                break
+        return self._pids.get(name)
+
+    def exit_of(self, name: str, timeout_s: float) -> int | None:
+        """The node's exit status once it has ended, else None; a node the server did not fork
+        or report before it ended has the server's status (or -SIGKILL when it is still there)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            pid = self._pids.get(name)
+            if pid is not None and pid in self._exits:
+                return self._exits[pid]
+            alive = self.read(max(0.0, deadline - time.monotonic()))
+            if not alive:
+                pid = self._pids.get(name)
+                if pid is not None and pid in self._exits:
+                    return self._exits[pid]
+                code = self.process.poll()
+                return code if code is not None else -signal.SIGKILL
+            if time.monotonic() >= deadline:
+                return None
+
+    def kill(self) -> None:
+        """End the server at once; its children get their parent-death signal."""
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.process.pid, signal.SIGKILL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.process.wait(timeout=2.0)
+        self._sock.close()
+
+    def stop(self, timeout_s: float) -> None:
+        """End the requests, wait for the server, and kill it (its children with it) if it lingers."""
+        self.end_requests()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.process.wait(timeout=timeout_s)
+        if self.process.poll() is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(self.process.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.process.wait(timeout=0.5)
+        self._sock.close()
+
+
+class ForkedProcess:
+    """A node process forked by the server: the part of ``subprocess.Popen`` the launcher uses."""
+
+    def __init__(self, server: ForkServer, name: str, argv: list[str]) -> None:
+        self._server = server
+        self.name = name
+        self.args = argv
+        self.returncode: int | None = None
+
+    @property
+    def pid(self) -> int:
+        """The node's pid (waits for the fork; raises ProcessLookupError if it never came)."""
+        pid = self._server.pid_of(self.name, timeout_s=60.0)
+        if pid is None:
+            raise ProcessLookupError(f"the fork server started no process for {self.name}")
+        return pid
+
+    def known_pid(self) -> int | None:
+        """The node's pid if the server has reported it by now, else None (no wait)."""
+        return self._server.pid_of(self.name, timeout_s=0.0)
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            self.returncode = self._server.exit_of(self.name, timeout_s=0.0)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self.returncode is None:
+            self.returncode = self._server.exit_of(self.name, float("inf") if timeout is None else timeout)
+        if self.returncode is None:
+            raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+        return self.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""The fork server (fdwev_tools.fork_server): each node process it forks is a process of its own
+(session, log, command line, start gate), and the launcher sees its end as ``Popen`` would show it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import textwrap
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from fdwev_tools.fork_server import ForkedProcess, ForkServer
+
+_PROBE = '''
+import os, signal, sys, time
+
+def main():
+    gate = int(os.environ["FDWEV_START_GATE_FD"])
+    domain = os.read(gate, 16).decode().strip()
+    print(f"argv={sys.argv[1:]} pid={os.getpid()} sid={os.getsid(0)} domain={domain}", flush=True)
+    action = sys.argv[1]
+    if action == "exit3":
+        raise SystemExit(3)
+    if action == "sleep":
+        time.sleep(60)
+    return 0
+'''
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[ForkServer]:
+    (tmp_path / "fork_probe.py").write_text(textwrap.dedent(_PROBE))
+    (tmp_path / "broken_probe.py").write_text("raise ImportError('broken on purpose')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    fork_server = ForkServer(["fork_probe", "broken_probe"], str(tmp_path / "server.log"), env)
+    yield fork_server
+    fork_server.kill()
+
+
+def _fork(server: ForkServer, tmp_path: Path, name: str, module: str, action: str,
+          domain: str | None = "7") -> tuple[ForkedProcess, Path]:
+    log = tmp_path / f"{name}.log"
+    gate, write_end = os.pipe()
+    with open(log, "wb") as out:
+        proc = server.fork(name, module, [action, "--more"], out.fileno(), gate)
+    os.close(gate)
+    if domain is not None:
+        os.write(write_end, f"{domain}\n".encode())
+    os.close(write_end)
+    return proc, log
+
+
+def test_a_node_process_has_its_own_pid_session_log_and_command_line(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    proc, log = _fork(server, tmp_path, "probe", "fork_probe", "ok")
+    assert proc.wait(timeout=30.0) == 0
+    text = log.read_text()
+    assert f"argv=['ok', '--more'] pid={proc.pid} sid={proc.pid} domain=7" in text, text
+    assert proc.pid != server.process.pid
+
+
+def test_an_exit_status_and_a_death_by_signal_read_as_popen_returncodes(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    exiting, _ = _fork(server, tmp_path, "exiting", "fork_probe", "exit3")
+    sleeping, log = _fork(server, tmp_path, "sleeping", "fork_probe", "sleep")
+    assert exiting.wait(timeout=30.0) == 3
+    deadline = time.monotonic() + 30.0
+    while "pid=" not in log.read_text():  # running its main
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    assert sleeping.poll() is None
+    os.kill(sleeping.pid, signal.SIGKILL)
+    assert sleeping.wait(timeout=30.0) == -signal.SIGKILL
+
+
+def test_a_module_that_fails_to_import_fails_in_its_own_log(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    proc, log = _fork(server, tmp_path, "broken", "broken_probe", "ok")
+    assert proc.wait(timeout=30.0) == 1
+    assert "ImportError: broken on purpose" in log.read_text()
+
+
+def test_the_server_ends_once_the_requests_end_and_its_children_have_ended(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    proc, _ = _fork(server, tmp_path, "probe", "fork_probe", "ok")
+    server.end_requests()
+    assert proc.wait(timeout=30.0) == 0
+    assert server.process.wait(timeout=30.0) == 0
+
+
+def test_a_killed_server_takes_its_node_processes_with_it(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    proc, log = _fork(server, tmp_path, "sleeping", "fork_probe", "sleep")
+    pid = proc.pid
+    deadline = time.monotonic() + 30.0
+    while "pid=" not in log.read_text():
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    server.kill()
+    deadline = time.monotonic() + 10.0
+    while Path(f"/proc/{pid}").exists() and time.monotonic() < deadline:  # reaped by init once dead
+        time.sleep(0.05)
+    assert not Path(f"/proc/{pid}").exists()
+    assert proc.poll() is not None
+
+
+def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(
+    server: ForkServer, tmp_path: Path,
+) -> None:
+    proc, log = _fork(server, tmp_path, "refused", "fork_probe", "ok", domain=None)
+    assert proc.wait(timeout=30.0) == 0
+    assert log.read_text().endswith("domain=\n"), log.read_text()
