@@ -13,16 +13,20 @@ from pathlib import Path
 
 import pytest
 
+from fdwev_common.graph_contract import START_GATE_FD_ENV
 from fdwev_tools.fork_server import ForkedProcess, ForkServer
+from fdwev_tools.launch import FORK_SERVER_NAME, NodeSpec, Supervisor
 
-_PROBE = '''
+_PROBE = f'''
 import os, signal, sys, time
 
 def main():
-    gate = int(os.environ["FDWEV_START_GATE_FD"])
+    gate = int(os.environ["{START_GATE_FD_ENV}"])
     domain = os.read(gate, 16).decode().strip()
-    print(f"argv={sys.argv[1:]} pid={os.getpid()} sid={os.getsid(0)} domain={domain}", flush=True)
-    action = sys.argv[1]
+    print(f"argv={{sys.argv[1:]}} pid={{os.getpid()}} sid={{os.getsid(0)}} domain={{domain}}", flush=True)
+    if not domain:  # a closed gate: the run was refused
+        return 0
+    action = "sleep" if sys.argv[1] == "--ros-args" else sys.argv[1]  # a launcher's node: runs on
     if action == "exit3":
         raise SystemExit(3)
     if action == "sleep":
@@ -31,14 +35,33 @@ def main():
 '''
 
 
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[ForkServer]:
+def _probe_path(tmp_path: Path) -> str:
     (tmp_path / "fork_probe.py").write_text(textwrap.dedent(_PROBE))
     (tmp_path / "broken_probe.py").write_text("raise ImportError('broken on purpose')\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    return os.pathsep.join([str(tmp_path), *sys.path])
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[ForkServer]:
+    env = {**os.environ, "PYTHONPATH": _probe_path(tmp_path)}
     fork_server = ForkServer(["fork_probe", "broken_probe"], str(tmp_path / "server.log"), env)
     yield fork_server
     fork_server.kill()
+
+
+def _running(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2] != "Z"  # a zombie has ended (init reaps it when it can)
+
+
+def _wait_for_main(log: Path) -> None:
+    deadline = time.monotonic() + 30.0
+    while "pid=" not in (log.read_text() if log.exists() else ""):  # running its main
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
 
 
 def _fork(server: ForkServer, tmp_path: Path, name: str, module: str, action: str,
@@ -70,10 +93,7 @@ def test_an_exit_status_and_a_death_by_signal_read_as_popen_returncodes(
     exiting, _ = _fork(server, tmp_path, "exiting", "fork_probe", "exit3")
     sleeping, log = _fork(server, tmp_path, "sleeping", "fork_probe", "sleep")
     assert exiting.wait(timeout=30.0) == 3
-    deadline = time.monotonic() + 30.0
-    while "pid=" not in log.read_text():  # running its main
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
+    _wait_for_main(log)
     assert sleeping.poll() is None
     os.kill(sleeping.pid, signal.SIGKILL)
     assert sleeping.wait(timeout=30.0) == -signal.SIGKILL
@@ -101,16 +121,44 @@ def test_a_killed_server_takes_its_node_processes_with_it(
 ) -> None:
     proc, log = _fork(server, tmp_path, "sleeping", "fork_probe", "sleep")
     pid = proc.pid
-    deadline = time.monotonic() + 30.0
-    while "pid=" not in log.read_text():
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    server.kill()
-    deadline = time.monotonic() + 10.0
-    while Path(f"/proc/{pid}").exists() and time.monotonic() < deadline:  # reaped by init once dead
-        time.sleep(0.05)
-    assert not Path(f"/proc/{pid}").exists()
-    assert proc.poll() is not None
+    _wait_for_main(log)
+    os.kill(server.process.pid, signal.SIGKILL)
+    assert proc.wait(timeout=10.0) == -signal.SIGKILL  # the server's status: it could not report
+    assert not _running(pid)
+
+
+def test_a_dead_fork_server_is_reported_as_itself_not_as_a_node(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("PYTHONPATH", _probe_path(tmp_path))
+    supervisor = Supervisor(tmp_path, ["fork_probe"])
+    try:
+        supervisor.start(NodeSpec("probe", "fork_probe", "Unused"), tmp_path / "params.yaml")
+        supervisor.open_gates(7)
+        _wait_for_main(supervisor.log_path("probe"))
+        assert supervisor.dead_child() is None
+        os.kill(supervisor.children[0][1].pid, signal.SIGSTOP)  # so that it outlives the server
+        os.kill(supervisor._server.process.pid, signal.SIGKILL)
+        deadline = time.monotonic() + 10.0
+        while (dead := supervisor.dead_child()) is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert dead == (FORK_SERVER_NAME, -signal.SIGKILL)
+        assert supervisor.log_path(FORK_SERVER_NAME).name == "fork_server.log"
+    finally:
+        os.kill(supervisor.children[0][1].pid, signal.SIGCONT)  # then its parent-death signal
+        supervisor.stop_all()
+
+
+def test_a_refused_run_ends_the_server_and_every_node_process_before_it_returns(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("PYTHONPATH", _probe_path(tmp_path))
+    supervisor = Supervisor(tmp_path, ["fork_probe"])
+    for name in ("first", "second"):
+        supervisor.start(NodeSpec(name, "fork_probe", "Unused"), tmp_path / "params.yaml")
+    supervisor.stop_all()  # before the gates opened
+    assert supervisor._server.process.poll() == 0
+    assert [proc.poll() for _, proc in supervisor.children] == [0, 0]
 
 
 def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(

@@ -78,3 +78,37 @@ def test_no_algorithm_core_imports_ros() -> None:
         if ros:
             offenders.append(f"{name} imports {sorted(ros)}")
     assert not offenders, offenders
+
+
+def _top_level_names(path: Path) -> set[str]:
+    """The names a module defines at its top level (also inside top-level ``if``/``try``)."""
+    names: set[str] = set()
+    pending = list(ast.parse(path.read_text(encoding="utf-8")).body)
+    while pending:
+        node = pending.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names.update(n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name))
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update((a.asname or a.name).split(".")[0] for a in node.names)
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):
+            pending += [*node.body, *getattr(node, "orelse", []), *getattr(node, "finalbody", [])]
+            pending += [child for handler in getattr(node, "handlers", []) for child in handler.body]
+    return names
+
+
+def test_every_name_imported_from_the_project_exists_there() -> None:
+    """A name imported from one of the project's modules is defined there (or is a submodule):
+    read from the sources, so a module no test imports cannot lose a name another one uses."""
+    modules = _modules()
+    defined = {name: _top_level_names(path) for name, path in modules.items()}
+    missing = []
+    for name, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in modules:
+                missing += [f"{name} imports {alias.name} from {node.module}" for alias in node.names
+                            if alias.name not in defined[node.module]
+                            and f"{node.module}.{alias.name}" not in modules]
+    assert not missing, missing

@@ -66,6 +66,10 @@ RECORDER_STATUS = "fdwev_recorder: bag"
 #: a run reads only the statuses of its own, not those of an earlier graph still in flight in the
 #: domain.
 RUN_ID_KEY = "run_id"
+#: Names the file descriptor of a node process's start gate (set by the launcher's fork server,
+#: :mod:`fdwev_tools.fork_server`): the process waits there before it joins the graph
+#: (:func:`fdwev_node.runtime.wait_for_start_gate`).
+START_GATE_FD_ENV = "FDWEV_START_GATE_FD"
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-#: Names the file descriptor of a node process's start gate (set by the launcher,
-#: :class:`fdwev_tools.launch.Supervisor`): the process imports its modules, then waits there
-#: before it joins the graph.
-START_GATE_FD_ENV = "FDWEV_START_GATE_FD"
+from fdwev_common.graph_contract import START_GATE_FD_ENV
 
 #: Exceptions that mean "bad configuration" (parameter, scenario or vehicle file): the node says
 #: why and exits with status 2 instead of printing a traceback.

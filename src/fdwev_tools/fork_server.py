@@ -39,11 +39,15 @@ import traceback
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+
+from fdwev_common.graph_contract import START_GATE_FD_ENV
 
 #: Names the file descriptor of the server's end of the socket pair.
 SERVER_FD_ENV = "FDWEV_FORK_SERVER_FD"
 #: Largest request or answer [bytes] (a request carries a node's command line).
 MESSAGE_BYTES = 65536
+#: prctl(2) options: the thread's command name (``ps -o comm``, ``top``), the parent-death signal.
 PR_SET_NAME = 15
 PR_SET_PDEATHSIG = 1
 
@@ -71,6 +75,14 @@ def die_with_parent(parent_pid: int) -> None:
     _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     if os.getppid() != parent_pid:
         os._exit(1)
+
+
+def _flush_output() -> None:
+    """Flush Python's and C's standard output buffers."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).fflush(None)
 
 
 def _send(sock: socket.socket, message: dict) -> None:
@@ -121,6 +133,7 @@ def serve(sock: socket.socket) -> ForkRequest | None:
             continue
         fields = json.loads(data)
         request = ForkRequest(fields["name"], fields["module"], fields["argv"], fds[0], fds[1])
+        _flush_output()  # else what the server holds buffered would be written by every child too
         with warnings.catch_warnings():
             # Python 3.12+ warns of any thread at a fork. The server's are OpenBLAS's pools (its
             # fork handler stops them around the fork; the child starts its own) and LTTng-UST's
@@ -149,14 +162,10 @@ def run_child(request: ForkRequest, server_pid: int, sock: socket.socket) -> int
     devnull = os.open(os.devnull, os.O_RDONLY)
     os.dup2(devnull, 0)
     os.close(devnull)
-    sys.stdout.flush()
-    sys.stderr.flush()
     for target in (1, 2):
         os.dup2(request.log_fd, target)
     os.close(request.log_fd)
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    from fdwev_node.runtime import START_GATE_FD_ENV
-
     os.environ[START_GATE_FD_ENV] = str(request.gate_fd)
     sys.argv = [request.module, *request.argv]
     try:
@@ -164,6 +173,12 @@ def run_child(request: ForkRequest, server_pid: int, sock: socket.socket) -> int
         status = module.main()
     except SystemExit as exc:
         status = exc.code
+    except KeyboardInterrupt:  # as Python ends on one: the traceback, then death by SIGINT
+        traceback.print_exc()
+        _flush_output()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGINT)
+        return 1
     except BaseException:  # as an uncaught exception ends ``python -m``: the traceback, status 1
         traceback.print_exc()
         return 1
@@ -218,13 +233,15 @@ class ForkServer:
             with contextlib.suppress(OSError):
                 self._sock.shutdown(socket.SHUT_WR)
 
-    def read(self, timeout_s: float) -> bool:
-        """Take the server's answers that arrive within ``timeout_s``; False once it is gone."""
-        deadline = time.monotonic() + timeout_s
+    def read(self, timeout_s: float | None) -> bool:
+        """Take the server's answers that arrive within ``timeout_s`` (None: until one comes);
+        False once the server is gone."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
-            if self._sock.fileno() < 0:  # closed by stop() or kill()
+            if self._sock.fileno() < 0:  # closed by close()
                 return False
-            ready, _, _ = select.select([self._sock], [], [], max(0.0, deadline - time.monotonic()))
+            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+            ready, _, _ = select.select([self._sock], [], [], wait)
             if not ready:
                 return True
             try:
@@ -240,50 +257,71 @@ class ForkServer:
                 self._pids[answer["name"]] = answer["pid"]
             deadline = time.monotonic()  # take what is there, wait no more
 
+    def reported(self, name: str) -> bool:
+        """Whether the server has reported node ``name``'s end."""
+        return self._pids.get(name) in self._exits
+
     def pid_of(self, name: str, timeout_s: float) -> int | None:
+        """The pid of node ``name`` once the server has reported its fork (within ``timeout_s``)."""
         deadline = time.monotonic() + timeout_s
         while name not in self._pids:
             if not self.read(max(0.0, deadline - time.monotonic())) or time.monotonic() >= deadline:
                 break
         return self._pids.get(name)
 
-    def exit_of(self, name: str, timeout_s: float) -> int | None:
-        """The node's exit status once it has ended, else None; a node the server did not fork
-        or report before it ended has the server's status (or -SIGKILL when it is still there)."""
-        deadline = time.monotonic() + timeout_s
+    def exit_of(self, name: str, timeout_s: float | None) -> int | None:
+        """Node ``name``'s exit status once it has ended (within ``timeout_s``; None: no limit),
+        else None. A node the server can no longer report (it is gone) has the server's status
+        once the node has ended too (by its parent-death signal)."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
             pid = self._pids.get(name)
             if pid is not None and pid in self._exits:
                 return self._exits[pid]
-            alive = self.read(max(0.0, deadline - time.monotonic()))
-            if not alive:
-                pid = self._pids.get(name)
-                if pid is not None and pid in self._exits:
-                    return self._exits[pid]
-                code = self.process.poll()
-                return code if code is not None else -signal.SIGKILL
-            if time.monotonic() >= deadline:
+            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if not self.read(wait):
+                if pid is None or not _running(pid):
+                    return self._server_status()
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None
+                time.sleep(min(0.05, wait if wait is not None else 0.05))
+            elif deadline is not None and time.monotonic() >= deadline:
                 return None
 
-    def kill(self) -> None:
-        """End the server at once; its children get their parent-death signal."""
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(self.process.pid, signal.SIGKILL)
+    def _server_status(self) -> int:
+        """The ended server's exit status (its socket closes as it exits)."""
         with contextlib.suppress(subprocess.TimeoutExpired):
-            self.process.wait(timeout=2.0)
-        self._sock.close()
+            return self.process.wait(timeout=2.0)
+        return -signal.SIGKILL
 
-    def stop(self, timeout_s: float) -> None:
-        """End the requests, wait for the server, and kill it (its children with it) if it lingers."""
-        self.end_requests()
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            self.process.wait(timeout=timeout_s)
+    def kill(self) -> None:
+        """End the server at once (its children get their parent-death signal), and close."""
         if self.process.poll() is None:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.process.pid, signal.SIGKILL)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                self.process.wait(timeout=0.5)
+        self.close()
+
+    def stop(self, timeout_s: float) -> None:
+        """End the requests and wait for the server, which ends once its children have; killed
+        (its children with it) if it is still there after ``timeout_s``."""
+        self.end_requests()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.process.wait(timeout=timeout_s)
+        self.kill()
+
+    def close(self) -> None:
+        """Reap the server (ending or ended) and close the socket."""
+        self._server_status()
         self._sock.close()
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` still runs (not gone, not a zombie)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2] != "Z"
 
 
 class ForkedProcess:
@@ -303,18 +341,25 @@ class ForkedProcess:
             raise ProcessLookupError(f"the fork server started no process for {self.name}")
         return pid
 
+    @property
+    def reported(self) -> bool:
+        """Whether the server has reported this process's end."""
+        return self._server.reported(self.name)
+
     def known_pid(self) -> int | None:
         """The node's pid if the server has reported it by now, else None (no wait)."""
         return self._server.pid_of(self.name, timeout_s=0.0)
 
     def poll(self) -> int | None:
+        """The exit status if the process has ended, else None (no wait)."""
         if self.returncode is None:
             self.returncode = self._server.exit_of(self.name, timeout_s=0.0)
         return self.returncode
 
     def wait(self, timeout: float | None = None) -> int:
+        """The exit status once the process has ended; subprocess.TimeoutExpired after ``timeout``."""
         if self.returncode is None:
-            self.returncode = self._server.exit_of(self.name, float("inf") if timeout is None else timeout)
+            self.returncode = self._server.exit_of(self.name, timeout)
         if self.returncode is None:
             raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
         return self.returncode

@@ -293,7 +293,7 @@ class Supervisor:
     def start(self, spec: NodeSpec, params_file: Path) -> None:
         if self._server is None:
             self._server = ForkServer(
-                self.modules, str(self.log_dir / FORK_SERVER_LOG), dict(os.environ),
+                self.modules, str(self.log_path(FORK_SERVER_NAME)), dict(os.environ),
                 functools.partial(die_with_parent, os.getpid()),
             )
         argv = ["--ros-args", "-r", f"__node:={spec.name}", *self.ros_arguments,
@@ -301,11 +301,15 @@ class Supervisor:
         gate, write_end = os.pipe()
         self._gates.append(write_end)
         try:
-            with open(self.log_dir / f"{spec.name}.log", "wb") as log:
+            with open(self.log_path(spec.name), "wb") as log:
                 proc = self._server.fork(spec.name, spec.module, argv, log.fileno(), gate)
         finally:
             os.close(gate)
         self.children.append((spec.name, proc))
+
+    def log_path(self, name: str) -> Path:
+        """The log of node process ``name``, or of the fork server (FORK_SERVER_NAME)."""
+        return self.log_dir / (FORK_SERVER_LOG if name == FORK_SERVER_NAME else f"{name}.log")
 
     def open_gates(self, domain_id: int) -> None:
         """Let every gated child join the graph, in ``domain_id``."""
@@ -326,13 +330,14 @@ class Supervisor:
 
     def dead_child(self) -> tuple[str, int] | None:
         """The first node process that has ended (its name, exit status), or the fork server
-        when it ended before its nodes could be reported."""
+        when it has ended (its nodes end with it, and it can no longer report them)."""
+        server_ended = self._server is not None and self._server.process.poll() is not None
         for name, proc in self.children:
             code = proc.poll()
-            if code is not None:
+            if code is not None and (proc.reported or not server_ended):
                 return name, code
-        if self._server is not None and (code := self._server.process.poll()) is not None:
-            return FORK_SERVER_NAME, code
+        if server_ended:
+            return FORK_SERVER_NAME, self._server.process.returncode
         return None
 
     def stop_all(self, recorder_grace_s: float = STOP_GRACE_S) -> None:
@@ -346,11 +351,10 @@ class Supervisor:
         if self._server is None:
             return
         if not self._opened:
-            # A refused run: no node joined the graph. The server goes at once, and the children
-            # it forked (at their closed gates) follow by their parent-death signal.
-            self._server.kill()
+            # A refused run: no node joined the graph. The children end at their closed gates,
+            # the server once it has reaped them (killed, and they with it, if it lingers).
+            self._server.stop(timeout_s=2.0)
             return
-        self._server.end_requests()
         graph = [proc for name, proc in self.children if name != "recorder"]
         recorder = [proc for name, proc in self.children if name == "recorder"]
         deadline = time.monotonic() + max(recorder_grace_s, STOP_GRACE_S)
@@ -358,8 +362,7 @@ class Supervisor:
         self._interrupt_and_wait(recorder, deadline)
         for proc in graph + recorder:
             if proc.poll() is None and (pid := proc.known_pid()) is not None:
-                with contextlib.suppress(ProcessLookupError, PermissionError):
-                    os.killpg(pid, signal.SIGKILL)
+                _signal_node(pid, signal.SIGKILL)
         # Ends once its children have; killed (and with it, by their parent-death signal, any
         # child it had not forked or reported yet) if it lingers.
         self._server.stop(timeout_s=0.5)
@@ -368,11 +371,22 @@ class Supervisor:
     def _interrupt_and_wait(procs: list[ForkedProcess], deadline: float) -> None:
         for proc in procs:
             if proc.poll() is None and (pid := proc.known_pid()) is not None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(pid, signal.SIGINT)
+                _signal_node(pid, signal.SIGINT)
         for proc in procs:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+
+
+def _signal_node(pid: int, signum: int) -> None:
+    """Signal a node process's group, or the process alone before it has made its group (the
+    fork server reports a pid before the child's ``setsid``)."""
+    try:
+        os.killpg(pid, signum)
+    except ProcessLookupError:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signum)
+    except PermissionError:
+        pass
 
 
 def _init_rclpy(params_file: Path, ros_arguments: list[str], domain_id: int | None) -> Any:
@@ -618,8 +632,9 @@ class GraphRun:
                 return RunResult(2, "foreign_graph", self._foreign_message(second), elapsed, values)
         if (dead := self.supervisor.dead_child()) is not None:
             child, code = dead
-            log = self.log_dir / f"{child}.log"
-            message = f"node process '{child}' exited with status {code} (log: {log})"
+            log = self.supervisor.log_path(child)
+            what = "the nodes' fork server" if child == FORK_SERVER_NAME else f"node process '{child}'"
+            message = f"{what} exited with status {code} (log: {log})"
             return RunResult(3, "child_died", message, elapsed, values)
         if elapsed > self.timeout_s:
             message = f"no result within {self.timeout_s:.0f} s wall time"

@@ -27,7 +27,8 @@ import yaml
 from fdwev_common.scenario import scenario_data, scenario_path
 from fdwev_common.vehicle_params import load_vehicle_params, vehicle_file_values, vehicle_with_file_values
 from fdwev_tools.domain_claim import claim_domain_id
-from fdwev_tools.launch import _die_with_parent, run_name
+from fdwev_tools.fork_server import die_with_parent
+from fdwev_tools.launch import run_name
 from fdwev_tools.sweep.spec import SweepCase
 
 #: Beyond the launcher's own wall timeout, how long a case may take before it is killed as hung
@@ -148,7 +149,7 @@ def run_case(
                 [sys.executable, "-m", "fdwev_tools.launch", *argv], stdout=log, stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL, env=env, start_new_session=True,
                 # A worker that dies (a Ctrl-C of the sweep, a lost node) takes its case along.
-                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
+                preexec_fn=functools.partial(die_with_parent, os.getpid()),
             )
             try:
                 code: int | None = proc.wait(timeout=wall_timeout_s + hung_grace_s)
