@@ -15,7 +15,7 @@ import numpy as np
 
 from fdwev_common.lateral_model import MIN_MODEL_SPEED_MPS
 from fdwev_common.param_schema import check_config, from_model, tunable
-from fdwev_common.vehicle_params import GRAVITY_MPS2
+from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams
 
 #: Values of ``MpcConfig.rear_steering``.
 REAR_STEERING_CHOICES = ("scheduled", "free")
@@ -117,6 +117,16 @@ class MpcConfig:
         math.radians(2.5), "free rear steering: rear tyre slip angle bound", "rad",
         min=1.0e-4, max=math.radians(15.0),
     )
+
+    def vehicle_problem(self, vehicle: VehicleParams) -> str:
+        """Why this config cannot steer ``vehicle``; "" if it can."""
+        mechanical = vehicle.steering_actuator.angle_limit_rad
+        if self.max_front_wheel_angle_rad > mechanical:
+            return (
+                f"MpcConfig.max_front_wheel_angle_rad ({self.max_front_wheel_angle_rad:.4f} rad) "
+                f"exceeds the steering actuator's angle_limit_rad ({mechanical:.4f} rad)"
+            )
+        return ""
 
     def steering_problem(self, steering_mode: str) -> str:
         """Why this config cannot track in ``steering_mode``; "" if it can (checked before a

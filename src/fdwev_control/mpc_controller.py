@@ -149,12 +149,8 @@ class MpcTracker:
         self.bicycle = LinearBicycle.from_vehicle(vehicle)
         self._free_rear = self.config.rear_steering == "free"
         self.steering = AxleSteering("four_wheel") if self._free_rear else FRONT_STEERING
-        mechanical = vehicle.steering_actuator.angle_limit_rad
-        if self.config.max_front_wheel_angle_rad > mechanical:
-            raise ValueError(
-                f"MpcConfig.max_front_wheel_angle_rad ({self.config.max_front_wheel_angle_rad:.4f} rad) "
-                f"exceeds the steering actuator's angle_limit_rad ({mechanical:.4f} rad)"
-            )
+        if problem := self.config.vehicle_problem(vehicle):
+            raise ValueError(problem)
         self._builder = CondensedQpBuilder(self.bicycle, self.config)
         self._solver = OsqpCondensedSolver(self.config)
         #: The last tick's QP and solution (None when the tick did not solve), for inspection.

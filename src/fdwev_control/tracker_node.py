@@ -147,9 +147,14 @@ def _build_mpc(vehicle: VehicleParams, config: MpcConfig) -> PathTracker:
     return MpcTracker(vehicle, config)
 
 
+def _check_mpc(vehicle: VehicleParams, config: MpcConfig, steering: AxleSteering) -> str:
+    """The MPC's refusals of a build and of a steering mode, without the build (ControllerPlugin)."""
+    return config.vehicle_problem(vehicle) or config.steering_problem(steering.mode)
+
+
 BUILTIN_CONTROLLERS: dict[str, ControllerPlugin] = {
     "cc": ControllerPlugin(cc_controller.CcTracker, cc_controller.CcConfig),
-    "mpc": ControllerPlugin(_build_mpc, MpcConfig),
+    "mpc": ControllerPlugin(_build_mpc, MpcConfig, _check_mpc),
 }
 
 

@@ -109,7 +109,13 @@ class ControllerPlugin:
     ``<name>.<field>`` parameter per tunable, builds ``config`` from their values and fills its
     :func:`~fdwev_common.param_schema.from_model` fields from the vehicle file and the scenario.
     Without a ``config_class``, ``config`` is None.
+
+    ``check(vehicle, config, steering)``, where given, says without a build why the tracker would
+    refuse ``vehicle``, ``config`` or the chassis' ``steering`` (one line; "" if it would not): the
+    launcher's check before a run uses it instead of a build, which may take long (the MPC's
+    loads numba). Without it, the launcher builds the tracker to check.
     """
 
     build: Callable[[VehicleParams, Any], PathTracker]
     config_class: type | None = None
+    check: Callable[[VehicleParams, Any, AxleSteering], str] | None = None

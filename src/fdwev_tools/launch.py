@@ -771,8 +771,14 @@ def check_steering_mode(params: dict[str, dict[str, Any]]) -> None:
     mode, name = chassis["steering_mode"], tracker["controller"]
     try:
         steering = AxleSteering(mode, chassis["four_wheel_ratio_min"], chassis["four_wheel_ratio_max"])
-        controller = tracker_node.build_controller(registry, name, loop_model_from(tracker), tracker)
-        tracker_node.apply_steering(controller, steering)
+        model = loop_model_from(tracker)
+        if (check := registry[name].check) is not None:  # the plugin's own check: no build
+            config = tracker_node.controller_config(registry, name, model, tracker)
+            if problem := check(model.vehicle, config, steering):
+                raise ValueError(problem)
+        else:
+            controller = tracker_node.build_controller(registry, name, model, tracker)
+            tracker_node.apply_steering(controller, steering)
     except ValueError as exc:
         problem = f"chassis.steering_mode '{mode}' cannot be tracked by controller '{name}': {exc}"
         raise ValueError(problem) from exc
