@@ -15,6 +15,9 @@ from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
 
+# get_typestore imports the Jazzy store's module at its first call; imported here with the rest,
+# so that the launcher's fork server (fdwev_tools.fork_server) does it once for the recorder.
+import rosbags.typesys.stores.ros2_jazzy  # noqa: F401
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 

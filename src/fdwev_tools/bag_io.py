@@ -56,6 +56,8 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from fdwev_msgs_py.bag_types import make_fdwev_typestore
+
 BAG_VERSION = 9
 COMPRESSIONS = ("none", "zstd")
 
@@ -349,8 +351,6 @@ class TypeCatalogue:
 
 def _fresh_typestore() -> Typestore:
     """A private copy of the fdwev typestore (so that registering more types touches no one else)."""
-    from fdwev_msgs_py.bag_types import make_fdwev_typestore
-
     return make_fdwev_typestore()
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import importlib
+import inspect
 import json
 import os
 import select
@@ -188,6 +189,20 @@ def run_child(request: ForkRequest, server_pid: int, sock: socket.socket) -> int
     return 1
 
 
+def _prepare_shared_state() -> None:
+    """Do once before the forks what every child would otherwise do by itself at its start:
+
+    - numba's CPU target loads its typing and lowering registries at the first compiled function
+      a process loads (the sim's plant, the tracker's MPC);
+    - rclpy's logger finds its caller with ``inspect``, whose first look maps every loaded
+      module to its file (the first log line of every node)."""
+    if "numba" in sys.modules:
+        from numba.core.registry import cpu_target
+
+        cpu_target.target_context.refresh()
+    inspect.getmodule(_prepare_shared_state)
+
+
 def main() -> int:
     """``python -m fdwev_tools.fork_server MODULE...``: import the modules, then serve."""
     sock = socket.socket(fileno=int(os.environ.pop(SERVER_FD_ENV)))
@@ -196,6 +211,7 @@ def main() -> int:
         # A module that fails to import fails again in its child, into the node's own log.
         with contextlib.suppress(Exception):
             importlib.import_module(module)
+    _prepare_shared_state()
     request = serve(sock)
     if request is None:
         return 0
