@@ -215,7 +215,12 @@ def main() -> int:
     request = serve(sock)
     if request is None:
         return 0
-    return run_child(request, server_pid, sock)
+    status = run_child(request, server_pid, sock)
+    # As multiprocessing's forked children end: without the interpreter's finalization, which
+    # would tear down every module inherited from the server (numba's and SciPy's too) and write
+    # to each of their pages; the node has shut down and closed everything in its own main.
+    _flush_output()
+    os._exit(status)
 
 
 class ForkServer:
