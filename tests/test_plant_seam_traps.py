@@ -16,11 +16,11 @@ from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 
 from fdwev_common import graph_contract as contract
+from fdwev_common.run_outcome import RunState
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_control.allocation import ChassisAllocator, ChassisCommand, ChassisMeasurement
 from fdwev_msgs_py.conversions import ns_to_stamp
 from fdwev_sim import sim_node
-from fdwev_sim.runner import RunState
 from fdwev_tools import launch, run_data
 from test_chassis_node_lockstep import PERIOD_NS, START_NS, Driver
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fdwev_common import graph_contract as contract
-from fdwev_sim.runner import FAULT_COUNTERS, RunState, fault_counts, run_outcome
+from fdwev_common.run_outcome import FAULT_COUNTERS, RunState, fault_counts, run_outcome
 from fdwev_tools import launch
 from fdwev_tools.metrics import compute_metrics
 from fdwev_tools.run_data import RunData

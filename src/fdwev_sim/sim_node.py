@@ -78,6 +78,7 @@ from tf2_msgs.msg import TFMessage
 
 from fdwev_common import graph_contract as contract
 from fdwev_common.model_mismatch import LoopModel
+from fdwev_common.run_outcome import RunState
 from fdwev_common.scenario import Pose2D, load_scenario
 from fdwev_common.vehicle_params import GRAVITY_MPS2, load_vehicle_params
 from fdwev_msgs_py.conversions import WHEEL_STATE_FIELDS, ns_to_stamp, stamp_to_ns, wheel_command_arrays
@@ -89,7 +90,7 @@ from fdwev_node.runtime import run_node
 from fdwev_sim.plant import PlantConfig
 from fdwev_sim.plant_interface import PlantPlugin, VehicleSample
 from fdwev_sim.plant_registry import BUILTIN_PLANTS, DEFAULT_PLANT, build_plant, plant_registry
-from fdwev_sim.runner import NS_PER_S, CommandOutcome, RunState, SimConfig, SimulationRunner
+from fdwev_sim.runner import NS_PER_S, CommandOutcome, SimConfig, SimulationRunner
 from fdwev_sim.sensing import SensorNoiseConfig
 
 NODE_NAME = contract.SIM_NODE

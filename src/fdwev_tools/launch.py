@@ -58,6 +58,7 @@ import yaml
 
 from fdwev_common import graph_contract as contract
 from fdwev_common.config_files import ConfigError, read_yaml
+from fdwev_common.run_outcome import fault_counts, run_outcome
 from fdwev_common.scenario import load_scenario, scenario_path
 from fdwev_common.vehicle_params import CONFIG_DIR, load_vehicle_params
 from fdwev_tools.arguments import OneLineParser, output_folder_problem, positive_finite_problem
@@ -66,7 +67,7 @@ from fdwev_tools.fork_server import ForkedProcess, ForkServer, die_with_parent
 from fdwev_tools.ros_domain import DOMAIN_IDS
 
 DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
-#: Exit status by run outcome (fdwev_sim.runner.run_outcome).
+#: Exit status by run outcome (fdwev_common.run_outcome.run_outcome).
 FINAL_STATES = {"goal_reached": 0, "collision": 1, "timeout": 1, "goal_reached_degraded": 4}
 #: Wall time the launcher listens for another graph in its domain before it starts its own, when
 #: another process on this host (or, beyond localhost discovery, on the network) may be in it [s].
@@ -236,14 +237,12 @@ class RunWatcher:
         self.values: dict[str, str] = {}
         #: The planner's reason when it has failed without a valid path: the car has nothing to follow.
         self.planning_failure: str | None = None
-        #: The graph's fault counters (fdwev_sim.runner.FAULT_COUNTERS), highest value seen.
+        #: The graph's fault counters (fdwev_common.run_outcome.FAULT_COUNTERS), highest value seen.
         self.faults: dict[str, int] = {}
         self.last_print = 0.0
         node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diagnostics, 50)
 
     def _on_diagnostics(self, msg: Any) -> None:
-        from fdwev_sim.runner import fault_counts
-
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             if status.name == contract.SIM_RUN_STATUS and values.get(contract.RUN_ID_KEY) != self.run_id:
@@ -614,8 +613,6 @@ class GraphRun:
         elapsed = now - self.started
         values = dict(self.watcher.values)
         if self.watcher.state in FINAL_STATES:
-            from fdwev_sim.runner import run_outcome
-
             state = run_outcome(self.watcher.state, self.watcher.faults)
             message = self.watcher.progress()
             if faults := self.watcher.fault_summary():

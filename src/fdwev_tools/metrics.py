@@ -18,8 +18,8 @@ import yaml
 
 from fdwev_common.model_mismatch import format_model_mismatch, parse_model_mismatch
 from fdwev_common.path_geometry import Projection
+from fdwev_common.run_outcome import run_outcome
 from fdwev_common.vehicle_params import DEFAULT_VEHICLE_FILE, load_vehicle_params
-from fdwev_sim.runner import run_outcome
 from fdwev_tools.run_data import RunData
 
 #: Samples slower than this are left out of the side-slip (atan2 of small numbers) [m/s].
@@ -33,7 +33,7 @@ class RunMetrics:
     controller: str
     speed_kmh: float
     reached_goal: bool
-    #: The run's outcome (fdwev_sim.runner.run_outcome): the sim's final state, or
+    #: The run's outcome (fdwev_common.run_outcome.run_outcome): the sim's final state, or
     #: ``goal_reached_degraded`` when the goal was reached with a fault counted.
     run_state: str
     collisions: int

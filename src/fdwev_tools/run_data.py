@@ -19,9 +19,9 @@ import numpy as np
 
 from fdwev_common import graph_contract as contract
 from fdwev_common.path_geometry import ReferencePath
+from fdwev_common.run_outcome import fault_counts
 from fdwev_msgs_py.bag_types import typestore_for_bag
 from fdwev_msgs_py.conversions import steering_command_rear, steering_command_refusal, trajectory_from_msg
-from fdwev_sim.runner import fault_counts
 from fdwev_tools.bag_io import BagError, BagReader
 
 #: The topics a run is read from.
@@ -77,7 +77,7 @@ class RunData:
     sim_status: dict[str, str] = field(default_factory=dict)
     #: The chassis' last allocation status (graph_contract.CHASSIS_STATUS): its fallback counts.
     chassis_status: dict[str, str] = field(default_factory=dict)
-    #: The graph's fault counters (fdwev_sim.runner.FAULT_COUNTERS), the highest value recorded.
+    #: The graph's fault counters (fdwev_common.run_outcome.FAULT_COUNTERS), the highest value recorded.
     faults: dict[str, int] = field(default_factory=dict)
     #: Messages per topic, as readable in the bag.
     message_counts: dict[str, int] = field(default_factory=dict)

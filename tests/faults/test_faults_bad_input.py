@@ -132,7 +132,7 @@ def test_undecodable_odometry_bytes_are_dropped_and_counted_never_stopping_a_nod
 
 
 #: The per-step inputs read raw through fdwev_node.cdr.CdrDecoder, with the fault counter
-#: (graph-wide name, fdwev_sim.runner.FAULT_COUNTERS) that counts their undecodable bytes; the
+#: (graph-wide name, fdwev_common.run_outcome.FAULT_COUNTERS) that counts their undecodable bytes; the
 #: tracker also reports an undecodable PreviewState as an ERROR input fault on its status.
 RAW_INPUTS = {
     contract.WHEEL_STATES.name: (contract.WHEEL_STATES, "chassis.rejected_wheel_states"),
