@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import sys
 import textwrap
 import time
@@ -156,9 +157,10 @@ def test_a_refused_run_ends_the_server_and_every_node_process_before_it_returns(
     supervisor = Supervisor(tmp_path, ["fork_probe"])
     for name in ("first", "second"):
         supervisor.start(NodeSpec(name, "fork_probe", "Unused"), tmp_path / "params.yaml")
+    forked = [proc.pid for _, proc in supervisor.children]  # both forked, waiting at their gates
     supervisor.stop_all()  # before the gates opened
-    assert supervisor._server.process.poll() == 0
-    assert [proc.poll() for _, proc in supervisor.children] == [0, 0]
+    assert supervisor._server.process.poll() is not None
+    assert [pid for pid in forked if _running(pid)] == []
 
 
 def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(
@@ -167,3 +169,13 @@ def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(
     proc, log = _fork(server, tmp_path, "refused", "fork_probe", "ok", domain=None)
     assert proc.wait(timeout=30.0) == 0
     assert log.read_text().endswith("domain=\n"), log.read_text()
+
+
+def test_the_servers_preparation_leaves_the_work_of_a_childs_first_log_line_done() -> None:
+    """inspect's map of modules to files (what rclpy's logger builds at a first log line) is
+    filled before the forks, so every child inherits it."""
+    probe = ("import inspect, fdwev_tools.fork_server as server; before = len(inspect._filesbymodname); "
+             "server._prepare_shared_state(); print(before, len(inspect._filesbymodname))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    before, after = map(int, out.split())
+    assert before == 0 and after > 0, out

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from fdwev_tools.launch import GraphRun, run_graph
+from fdwev_tools.launch import FORK_SERVER_LOG, GRAPH, GraphRun, run_graph
 
 NOISE = ("Traceback", "FATAL", "Exception")
 BUSY_PUBLISHES_PER_ANSWER = 2
+NODE_LOGS = sorted(f"{spec.name}.log" for spec in GRAPH)
 
 
 def run_busy_node() -> int:
@@ -74,7 +75,9 @@ def test_signal_to_a_node_busy_publishing_stops_it_without_noise(stop_signal: si
 
 def _node_log_noise(out: Path) -> dict[str, list[str]]:
     logs = sorted(out.glob("*.logs/*.log"))
-    assert len(logs) == 6, logs  # one per node process
+    # one per node process, and the fork server's that started them
+    assert sorted(log.name for log in logs if log.name != FORK_SERVER_LOG) == NODE_LOGS, logs
+    assert any(log.name == FORK_SERVER_LOG for log in logs), logs
     return {log.name: noise for log in logs if (noise := _noise(log.read_text(errors="replace")))}
 
 

@@ -7,10 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from fdwev_common.run_outcome import RunState
 from fdwev_common.scenario import CircleObstacle, Pose2D, load_scenario
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_sim.plant_interface import VehicleSample
-from fdwev_sim.runner import CommandOutcome, RunState, SimConfig, SimulationRunner
+from fdwev_sim.runner import CommandOutcome, SimConfig, SimulationRunner
 from fdwev_sim.sensing import SensorNoiseConfig
 
 VEHICLE = load_vehicle_params()

@@ -14,6 +14,8 @@ from fdwev_common import graph_contract as contract
 
 
 class RunState(str, Enum):
+    """The sim's state of a run (its run status on /diagnostics), and the degraded outcome."""
+
     WAITING = "waiting"
     RUNNING = "running"
     GOAL_REACHED = "goal_reached"

@@ -8,6 +8,7 @@ experimental one out when debugging.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -121,6 +122,11 @@ def run_node(
             if on_close is not None:
                 on_close(node)
             node.destroy_node()
+        else:
+            # A node that failed in its constructor is left in a reference cycle: collected now,
+            # its DDS participant goes with it (a forked node process ends without the
+            # interpreter's finalization, and others' graphs would list it until its lease ends).
+            gc.collect()
         if executor is not None:
             executor.shutdown()
         rclpy.try_shutdown()

@@ -48,6 +48,10 @@ from fdwev_common.graph_contract import START_GATE_FD_ENV
 SERVER_FD_ENV = "FDWEV_FORK_SERVER_FD"
 #: Largest request or answer [bytes] (a request carries a node's command line).
 MESSAGE_BYTES = 65536
+#: How long the launcher waits for the server to end once it should (its children ended, or
+#: killed) [s], and how often it looks at a node process that the server can no longer report.
+SERVER_EXIT_S = 2.0
+ORPHAN_POLL_S = 0.05
 #: prctl(2) options: the thread's command name (``ps -o comm``, ``top``), the parent-death signal.
 PR_SET_NAME = 15
 PR_SET_PDEATHSIG = 1
@@ -200,7 +204,7 @@ def _prepare_shared_state() -> None:
         from numba.core.registry import cpu_target
 
         cpu_target.target_context.refresh()
-    inspect.getmodule(_prepare_shared_state)
+    inspect.getframeinfo(sys._getframe())
 
 
 def main() -> int:
@@ -280,7 +284,7 @@ class ForkServer:
 
     def reported(self, name: str) -> bool:
         """Whether the server has reported node ``name``'s end."""
-        return self._pids.get(name) in self._exits
+        return self._reported_exit(name) is not None
 
     def pid_of(self, name: str, timeout_s: float) -> int | None:
         """The pid of node ``name`` once the server has reported its fork (within ``timeout_s``)."""
@@ -296,31 +300,45 @@ class ForkServer:
         once the node has ended too (by its parent-death signal)."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
-            pid = self._pids.get(name)
-            if pid is not None and pid in self._exits:
-                return self._exits[pid]
+            if (code := self._reported_exit(name)) is not None:
+                return code
             wait = None if deadline is None else max(0.0, deadline - time.monotonic())
             if not self.read(wait):
+                # The last read may have taken the node's report together with the server's end.
+                if (code := self._reported_exit(name)) is not None:
+                    return code
+                pid = self._pids.get(name)
                 if pid is None or not _running(pid):
                     return self._server_status()
                 if deadline is not None and time.monotonic() >= deadline:
                     return None
-                time.sleep(min(0.05, wait if wait is not None else 0.05))
+                time.sleep(ORPHAN_POLL_S if wait is None else min(ORPHAN_POLL_S, wait))
             elif deadline is not None and time.monotonic() >= deadline:
                 return None
+
+    def _reported_exit(self, name: str) -> int | None:
+        pid = self._pids.get(name)
+        return self._exits.get(pid) if pid is not None else None
 
     def _server_status(self) -> int:
         """The ended server's exit status (its socket closes as it exits)."""
         with contextlib.suppress(subprocess.TimeoutExpired):
-            return self.process.wait(timeout=2.0)
+            return self.process.wait(timeout=SERVER_EXIT_S)
         return -signal.SIGKILL
 
     def kill(self) -> None:
-        """End the server at once (its children get their parent-death signal), and close."""
+        """End the server at once, and wait (up to SERVER_EXIT_S) for the children it had forked,
+        which end by their parent-death signal; then close."""
         if self.process.poll() is None:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.process.pid, signal.SIGKILL)
-        self.close()
+        self._server_status()
+        while self.read(None):  # the answers it sent before it died, up to the socket's end
+            pass
+        deadline = time.monotonic() + SERVER_EXIT_S
+        while any(_running(pid) for pid in self._pids.values()) and time.monotonic() < deadline:
+            time.sleep(ORPHAN_POLL_S)
+        self._sock.close()
 
     def stop(self, timeout_s: float) -> None:
         """End the requests and wait for the server, which ends once its children have; killed

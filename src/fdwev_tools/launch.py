@@ -89,6 +89,8 @@ STOP_GRACE_S = 1.5
 #: The fork server's log in a run's logs folder, and its name where it is reported as a child.
 FORK_SERVER_LOG = "fork_server.log"
 FORK_SERVER_NAME = "fork server"
+#: How long the fork server may take to end once its node processes have [s].
+FORK_SERVER_STOP_S = 0.5
 #: After a normal end, how long the recorder may take to write and close its bag [s].
 RECORDER_CLOSE_S = 10.0
 
@@ -350,9 +352,10 @@ class Supervisor:
         if self._server is None:
             return
         if not self._opened:
-            # A refused run: no node joined the graph. The children end at their closed gates,
-            # the server once it has reaped them (killed, and they with it, if it lingers).
-            self._server.stop(timeout_s=2.0)
+            # A refused run: no node joined the graph. The server goes at once (it may still be
+            # importing), the children it forked end at their closed gates or by their parent-death
+            # signal.
+            self._server.kill()
             return
         graph = [proc for name, proc in self.children if name != "recorder"]
         recorder = [proc for name, proc in self.children if name == "recorder"]
@@ -364,7 +367,7 @@ class Supervisor:
                 _signal_node(pid, signal.SIGKILL)
         # Ends once its children have; killed (and with it, by their parent-death signal, any
         # child it had not forked or reported yet) if it lingers.
-        self._server.stop(timeout_s=0.5)
+        self._server.stop(timeout_s=FORK_SERVER_STOP_S)
 
     @staticmethod
     def _interrupt_and_wait(procs: list[ForkedProcess], deadline: float) -> None:
