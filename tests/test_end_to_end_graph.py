@@ -160,23 +160,27 @@ def test_a_goal_sent_mid_run_is_driven_to_from_where_the_car_is_and_ends_the_run
     run = GraphRun(SCENARIO, "mpc", 30.0, tmp_path, single_process=True)
     goal_pub = run.node.create_publisher(PoseStamped, "/planning/goal", 10)
     odometry: list[tuple[float, float, float, float]] = []
-    run.node.create_subscription(
-        Odometry, "/vehicle/odom",
-        lambda m: odometry.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.pose.pose.position.x,
-                                   m.pose.pose.position.y, m.twist.twist.linear.x)),
-        100,
-    )
     sent_at_s: float | None = None
+
+    def on_odometry(m: Odometry) -> None:
+        # Sent from the odometry's own callback, in the step it names: the sim time of the new
+        # goal (and with it where the car is for the new plan) does not depend on the poll.
+        nonlocal sent_at_s
+        stamp = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        odometry.append((stamp, m.pose.pose.position.x, m.pose.pose.position.y, m.twist.twist.linear.x))
+        if sent_at_s is None and stamp > SWAP_AT_SIM_S:
+            goal = PoseStamped()
+            goal.header.frame_id = "map"
+            goal.pose.position.x, goal.pose.position.y = new_goal
+            goal.pose.orientation.w = 1.0
+            goal_pub.publish(goal)
+            sent_at_s = stamp
+
+    run.node.create_subscription(Odometry, "/vehicle/odom", on_odometry, 100)
     result = None
     try:
         while (result := run.poll()) is None:
-            if sent_at_s is None and odometry and odometry[-1][0] > SWAP_AT_SIM_S:
-                goal = PoseStamped()
-                goal.header.frame_id = "map"
-                goal.pose.position.x, goal.pose.position.y = new_goal
-                goal.pose.orientation.w = 1.0
-                goal_pub.publish(goal)
-                sent_at_s = odometry[-1][0]
+            pass
     finally:
         run.stop(finished=result is not None)
     assert sent_at_s is not None

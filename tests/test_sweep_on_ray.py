@@ -99,7 +99,8 @@ def test_sweep_killed_mid_way_resumes_without_duplicate_or_lost_row(tmp_path: Pa
 
 def test_timed_out_case_is_reported_and_the_sweep_goes_on(tmp_path: Path) -> None:
     spec, out = _spec(tmp_path), tmp_path / "out"
-    sweep = _sweep(spec, out, "--wall-timeout-s", "1.0")
+    # Shorter than any case's start: a short-scenario case can end within a second of wall time.
+    sweep = _sweep(spec, out, "--wall-timeout-s", "0.05")
     output, _ = sweep.communicate(timeout=600)
     rows = read_results(out)
     assert sweep.returncode == 1 and len(rows) == 4, output

@@ -637,7 +637,7 @@ class GraphRun:
             message = f"{what} exited with status {code} (log: {log})"
             return RunResult(3, "child_died", message, elapsed, values)
         if elapsed > self.timeout_s:
-            message = f"no result within {self.timeout_s:.0f} s wall time"
+            message = f"no result within {self.timeout_s:g} s wall time"
             return RunResult(1, "wall_timeout", message, elapsed, values)
         return None
 
