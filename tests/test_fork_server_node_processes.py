@@ -16,7 +16,7 @@ import pytest
 
 from fdwev_common.graph_contract import START_GATE_FD_ENV
 from fdwev_tools.fork_server import ForkedProcess, ForkServer
-from fdwev_tools.launch import FORK_SERVER_NAME, NodeSpec, Supervisor
+from fdwev_tools.launch import FORK_SERVER_NAME, GraphRun, NodeSpec, Supervisor
 
 _PROBE = f'''
 import os, signal, sys, time
@@ -161,6 +161,37 @@ def test_a_refused_run_ends_the_server_and_every_node_process_before_it_returns(
     supervisor.stop_all()  # before the gates opened
     assert supervisor._server.process.poll() is not None
     assert [pid for pid in forked if _running(pid)] == []
+
+
+def _fork_servers_of_this_process() -> list[int]:
+    servers = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            command = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError):
+            continue
+        if parent == os.getpid() and b"fdwev_tools.fork_server" in command:
+            servers.append(int(stat.parent.name))
+    return servers
+
+
+def test_a_runs_declaration_checks_overlap_the_servers_imports_and_their_refusal_ends_it(
+    tmp_path: Path,
+) -> None:
+    """The launcher's checks that import node modules run while the fork server imports them,
+    before any node process is forked; a refusal there ends the server and removes the logs."""
+    seen: dict[str, list[int]] = {}
+
+    def refuse() -> None:
+        seen["servers"] = _fork_servers_of_this_process()
+        raise ValueError("--speed-kmh: refused by the test")
+
+    with pytest.raises(ValueError, match="refused by the test"):
+        GraphRun("short", "cc", 30.0, tmp_path, declaration_checks=refuse)
+    assert len(seen["servers"]) == 1, seen  # started before the checks
+    assert not _running(seen["servers"][0])
+    assert not (tmp_path / "cc_30kmh.logs").exists()
 
 
 def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(

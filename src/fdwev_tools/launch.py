@@ -291,12 +291,17 @@ class Supervisor:
         self._server: ForkServer | None = None
         self._opened = False
 
-    def start(self, spec: NodeSpec, params_file: Path) -> None:
+    def start_server(self) -> None:
+        """Start the fork server (it imports the node modules at once), if it is not running."""
         if self._server is None:
             self._server = ForkServer(
                 self.modules, str(self.log_path(FORK_SERVER_NAME)), dict(os.environ),
                 functools.partial(die_with_parent, os.getpid()),
             )
+
+    def start(self, spec: NodeSpec, params_file: Path) -> None:
+        self.start_server()
+        assert self._server is not None
         argv = ["--ros-args", "-r", f"__node:={spec.name}", *self.ros_arguments,
                 "--params-file", str(params_file)]
         gate, write_end = os.pipe()
@@ -453,6 +458,7 @@ class GraphRun:
         parameter_overrides: dict[str, dict[str, Any]] | None = None,
         namespace: str = "/",
         domain_id: int | None = None,
+        declaration_checks: Callable[[], None] | None = None,
     ) -> None:
         """``namespace``: the graph's (``--namespace``; composed nodes get it from the run's
         context, like the remaps of the graph-wide topics). ``domain_id``: the ROS domain of the
@@ -460,6 +466,10 @@ class GraphRun:
         warnings and errors only (their INFO lines would run through the caller's console;
         separate processes log to ``<run>.logs/`` anyway).
         ``parameter_overrides``: node -> parameter -> value, laid over the run's parameters.
+        ``declaration_checks``: checks of the caller's arguments that import node modules (the
+        launcher's against the nodes' declared parameters), raising ValueError; with one process
+        per node they run while the fork server imports the same modules, before any node process
+        is forked.
 
         Raises ValueError (a ConfigError naming the file and field) for a bad scenario or
         vehicle file, and ForeignGraphError for another graph in the domain, before anything
@@ -483,10 +493,6 @@ class GraphRun:
         self.params_path = out_dir / f"{self.name}.params.yaml"
         #: Names this run in the sim's run status (graph_contract.RUN_ID_KEY): unique on every host.
         self.run_id = uuid.uuid4().hex
-        params = write_run_params(
-            params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
-            realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
-        )
         self.single_process = single_process
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
         specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
@@ -499,10 +505,19 @@ class GraphRun:
         self._made_log_dir = False
         try:
             if not single_process:
-                # The node processes start now, each held at its start gate before it joins the
-                # graph: their imports overlap the checks below, which a refusal ends without a node.
+                # The fork server imports the node modules now, and its node processes wait at their
+                # start gates before they join the graph: the imports overlap the checks below,
+                # which a refusal ends without a node.
                 self._made_log_dir = not self.log_dir.exists()
                 self.log_dir.mkdir(exist_ok=True)
+                self.supervisor.start_server()
+            params = write_run_params(
+                params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
+                realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
+            )
+            if declaration_checks is not None:
+                declaration_checks()
+            if not single_process:
                 for spec in specs:
                     self.supervisor.start(spec, self.params_path)
             for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
@@ -807,10 +822,20 @@ def _checked_plant(name: str) -> str:
 
 def _speed_problem(speed_kmh: float) -> str | None:
     """Why ``speed_kmh`` cannot be the planner's set speed, from the planner's declaration."""
-    from fdwev_planning.planner_node import parameter_specs
-
     if problem := positive_finite_problem(speed_kmh):
         return problem
+    return _declared_speed_problem(speed_kmh)
+
+
+def _check_declared_speed(speed_kmh: float) -> None:
+    if problem := _declared_speed_problem(speed_kmh):
+        raise ValueError(problem)
+
+
+def _declared_speed_problem(speed_kmh: float) -> str | None:
+    """Why the planner's declaration refuses ``speed_kmh`` as its set speed (imports the planner)."""
+    from fdwev_planning.planner_node import parameter_specs
+
     declared = next(spec for spec in parameter_specs() if spec.name == "set_speed_kmh")
     problem = declared.validate(speed_kmh)
     return None if problem is None else f"planner.{problem}"
@@ -827,13 +852,14 @@ def _checked_arguments(
     parser: argparse.ArgumentParser, args: argparse.Namespace
 ) -> dict[str, dict[str, Any]]:
     """Refuse a bad argument (``parser.error``: one line, exit 2) before anything starts; the
-    parameter overrides of ``--set``, ``--plant-vehicle`` and ``--plant``."""
+    parameter overrides of ``--set``, ``--plant-vehicle`` and ``--plant``. What only the nodes'
+    declarations can tell is checked by :func:`_declaration_checks`, as the run starts."""
     if args.speed_kmh is None:
         try:
             args.speed_kmh = load_scenario(args.scenario).set_speed_kmh
         except ValueError as exc:
             parser.error(f"--scenario: {exc}")
-    if problem := _speed_problem(args.speed_kmh):
+    if problem := positive_finite_problem(args.speed_kmh):
         parser.error(f"--speed-kmh: {problem}")
     try:
         resolve_namespace(args.namespace)
@@ -844,22 +870,15 @@ def _checked_arguments(
     checks: list[tuple[str, Callable[[], object]]] = [
         ("--params", lambda: _check_params_file(args.params)),
         ("--scenario", lambda: load_scenario(args.scenario)),
-        ("--controller", lambda: _checked_controller(args.controller)),
     ]
     if args.plant_vehicle is not None:
         checks.append(("--plant-vehicle", lambda: load_vehicle_params(args.plant_vehicle)))
-    if args.plant is not None:
-        checks.append(("--plant", lambda: _checked_plant(args.plant)))
-    for option, check in checks:
-        try:
-            check()
-        except ValueError as exc:
-            parser.error(f"{option}: {exc}")
+    if refusal := _first_refusal(checks):
+        parser.error(refusal)
     overrides: dict[str, dict[str, Any]] = {}
     for text in args.set:
         try:
             node, parameter, value = parse_parameter_override(text)
-            check_declared_parameter(node, parameter, value)
         except ValueError as exc:
             parser.error(f"--set {text}: {exc}")
         overrides.setdefault(node, {})[parameter] = value
@@ -874,6 +893,39 @@ def _checked_arguments(
     if problem := output_folder_problem(args.out):  # last: it creates the folder
         parser.error(f"--out {args.out}: {problem}")
     return overrides
+
+
+def _declaration_checks(args: argparse.Namespace) -> Callable[[], None]:
+    """The checks of ``--controller`` and ``--plant`` against the registries and of
+    ``--speed-kmh`` and ``--set`` against the nodes' declared parameters (GraphRun's
+    ``declaration_checks``): they import the node modules (rclpy, the planner's SciPy and OSQP,
+    the sim's numba), which a run with one process per node imports in its fork server at the
+    same time. Each refusal is a ValueError naming the argument."""
+
+    def check() -> None:
+        checks: list[tuple[str, Callable[[], object]]] = [
+            ("--controller", lambda: _checked_controller(args.controller)),
+        ]
+        if args.plant is not None:
+            checks.append(("--plant", lambda: _checked_plant(args.plant)))
+        checks.append(("--speed-kmh", lambda: _check_declared_speed(args.speed_kmh)))
+        for text in args.set:
+            checks.append((f"--set {text}",
+                           lambda text=text: check_declared_parameter(*parse_parameter_override(text))))
+        if refusal := _first_refusal(checks):
+            raise ValueError(refusal)
+
+    return check
+
+
+def _first_refusal(checks: list[tuple[str, Callable[[], object]]]) -> str | None:
+    """``"OPTION: why"`` of the first check that raises ValueError, or None."""
+    for option, check in checks:
+        try:
+            check()
+        except ValueError as exc:
+            return f"{option}: {exc}"
+    return None
 
 
 @contextlib.contextmanager
@@ -937,7 +989,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.scenario, args.controller, args.speed_kmh, args.out, params_file=args.params,
                 single_process=args.single_process, realtime=args.realtime, record=not args.no_record,
                 wall_timeout_s=args.wall_timeout_s, progress=show, parameter_overrides=overrides,
-                namespace=args.namespace, domain_id=domain_id,
+                namespace=args.namespace, domain_id=domain_id, declaration_checks=_declaration_checks(args),
             )
     except KeyboardInterrupt:
         print("\nfdwev-launch: interrupted; all nodes stopped", file=sys.stderr)
