@@ -91,6 +91,7 @@ def test_bad_argument_is_refused_up_front_with_one_line(
     line = _refusal(_launch(args, tmp_path))
     assert line.startswith("fdwev-launch: ") and expected.format(tmp=tmp_path) in line
     assert not (tmp_path / "run" / "mpc_30kmh.logs").exists()  # nothing was started
+    assert not list((tmp_path / "run").glob("*.params.yaml"))  # nor left behind
 
 
 def test_an_installed_plugin_controller_is_accepted(tmp_path: Path) -> None:

@@ -503,6 +503,8 @@ class GraphRun:
         self.context = None
         #: Whether this run made the logs folder (a refusal removes only its own).
         self._made_log_dir = False
+        #: Whether this run wrote its params file (a refusal removes it: no run has that name).
+        self._wrote_params = False
         try:
             if not single_process:
                 # The fork server imports the node modules now, and its node processes wait at their
@@ -515,6 +517,7 @@ class GraphRun:
                 params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
                 realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
             )
+            self._wrote_params = True
             if declaration_checks is not None:
                 declaration_checks()
             if not single_process:
@@ -554,8 +557,8 @@ class GraphRun:
                 self.executor.add_node(node)
 
     def _refuse_start(self) -> None:
-        """Before the start: end the gated node processes (none joined the graph) and remove
-        their logs folder, and this process's ROS context."""
+        """Before the start: end the gated node processes (none joined the graph), remove their
+        logs folder and the run's params file, and this process's ROS context."""
         if hasattr(self, "node"):
             self.stop()
         else:
@@ -569,6 +572,8 @@ class GraphRun:
                     rclpy.shutdown(context=self.context)
         if self._made_log_dir:
             shutil.rmtree(self.log_dir, ignore_errors=True)
+        if self._wrote_params:
+            self.params_path.unlink(missing_ok=True)
 
     def _foreign_graph(self) -> str | None:
         """Another graph's node in this run's domain and namespace, or a publisher on one of its
