@@ -180,18 +180,37 @@ def test_a_runs_declaration_checks_overlap_the_servers_imports_and_their_refusal
     tmp_path: Path,
 ) -> None:
     """The launcher's checks that import node modules run while the fork server imports them,
-    before any node process is forked; a refusal there ends the server and removes the logs."""
+    before any node process is forked and the params file is written; a refusal there ends the
+    server and leaves no logs."""
     seen: dict[str, list[int]] = {}
 
     def refuse() -> None:
         seen["servers"] = _fork_servers_of_this_process()
+        seen["forked"] = [child for server in seen["servers"] for child in _children(server)]
         raise ValueError("--speed-kmh: refused by the test")
 
     with pytest.raises(ValueError, match="refused by the test"):
         GraphRun("short", "cc", 30.0, tmp_path, declaration_checks=refuse)
-    assert len(seen["servers"]) == 1, seen  # started before the checks
+    assert len(seen["servers"]) == 1 and seen["forked"] == [], seen
     assert not _running(seen["servers"][0])
-    assert not (tmp_path / "cc_30kmh.logs").exists()
+    assert not (tmp_path / "cc_30kmh.logs").exists() and not (tmp_path / "cc_30kmh.params.yaml").exists()
+
+
+def test_a_refused_run_keeps_a_params_file_it_did_not_create(tmp_path: Path) -> None:
+    earlier = tmp_path / "cc_30kmh.params.yaml"
+    earlier.write_text("# an earlier run's\n")
+
+    def refuse() -> None:
+        raise ValueError("refused by the test")
+
+    with pytest.raises(ValueError):
+        GraphRun("short", "cc", 30.0, tmp_path, record=False, declaration_checks=refuse)
+    assert earlier.read_text() == "# an earlier run's\n"
+
+
+def _children(pid: int) -> list[int]:
+    """The children of a single-threaded process (the server, before it forks) from /proc."""
+    return [int(child) for child in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
 def test_a_closed_gate_reaches_the_node_process_as_an_empty_read(

@@ -54,6 +54,7 @@ BINARY = bytes([0xB4, 0x00, 0xFF, 0x13]) * 64
         (["--scenario", "{tmp}/binary.yaml"], "--scenario: {tmp}/binary.yaml: field '<file>': is not UTF-8"),
         (["--scenario", "nowhere"], "--scenario: "),
         (["--controller", "pid"], "--controller: 'pid' is not a registered controller (registered: cc, mpc)"),
+        (["--controller", "../mpc"], "--controller: '../mpc' is not a registered controller"),
         (["--set", "wheels.mode:=front"], "--set wheels.mode:=front: no node 'wheels' in the graph"),
         (["--set", "chassis.steering_mod:=front"], "node 'chassis' has no parameter 'steering_mod'"),
         (["--set", "chassis.steering_mode:=sideways"], "chassis.steering_mode must be one of ['front', "),
@@ -90,8 +91,8 @@ def test_bad_argument_is_refused_up_front_with_one_line(
         args += ["--out", str(tmp_path / "run")]
     line = _refusal(_launch(args, tmp_path))
     assert line.startswith("fdwev-launch: ") and expected.format(tmp=tmp_path) in line
-    assert not (tmp_path / "run" / "mpc_30kmh.logs").exists()  # nothing was started
-    assert not list((tmp_path / "run").glob("*.params.yaml"))  # nor left behind
+    # Nothing was started, nor left behind (whatever the run's name: the controller and speed).
+    assert not list((tmp_path / "run").glob("*.logs")) and not list((tmp_path / "run").glob("*.params.yaml"))
 
 
 def test_an_installed_plugin_controller_is_accepted(tmp_path: Path) -> None:

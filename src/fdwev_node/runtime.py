@@ -124,7 +124,7 @@ def run_node(
             node.destroy_node()
         else:
             # A node that failed in its constructor is left in a reference cycle: collected now,
-            # its DDS participant goes with it (a forked node process ends without the
+            # its entry in the ROS graph goes with it (a forked node process ends without the
             # interpreter's finalization, and others' graphs would list it until its lease ends).
             gc.collect()
         if executor is not None:

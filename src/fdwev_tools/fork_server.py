@@ -327,15 +327,17 @@ class ForkServer:
         return -signal.SIGKILL
 
     def kill(self) -> None:
-        """End the server at once, and wait (up to SERVER_EXIT_S) for the children it had forked,
-        which end by their parent-death signal; then close."""
+        """End the server at once, and wait (up to SERVER_EXIT_S in all) for its last answers and
+        for the children it had forked, which end by their parent-death signal; then close."""
         if self.process.poll() is None:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.process.pid, signal.SIGKILL)
         self._server_status()
-        while self.read(None):  # the answers it sent before it died, up to the socket's end
-            pass
         deadline = time.monotonic() + SERVER_EXIT_S
+        # The answers it sent before it died, up to the socket's end (bounded: a child that kept
+        # the socket open would hold that end back).
+        while self.read(max(0.0, deadline - time.monotonic())) and time.monotonic() < deadline:
+            pass
         while any(_running(pid) for pid in self._pids.values()) and time.monotonic() < deadline:
             time.sleep(ORPHAN_POLL_S)
         self._sock.close()

@@ -485,6 +485,9 @@ class GraphRun:
         self.namespace = resolve_namespace(namespace)
         ros_arguments = namespace_arguments(self.namespace)
         self.name = name or run_name(controller, speed_kmh)
+        if Path(self.name).name != self.name or self.name in (".", ".."):
+            raise ValueError(f"run name {self.name!r} (from the controller and speed, or given) is "
+                             "no file name: a controller name has no '/'")
         self.out_dir = out_dir
         out_dir.mkdir(parents=True, exist_ok=True)
         self.bag_path = out_dir / self.name if record else None
@@ -503,7 +506,7 @@ class GraphRun:
         self.context = None
         #: Whether this run made the logs folder (a refusal removes only its own).
         self._made_log_dir = False
-        #: Whether this run wrote its params file (a refusal removes it: no run has that name).
+        #: Whether this run created its params file (a refusal removes only its own).
         self._wrote_params = False
         try:
             if not single_process:
@@ -513,13 +516,13 @@ class GraphRun:
                 self._made_log_dir = not self.log_dir.exists()
                 self.log_dir.mkdir(exist_ok=True)
                 self.supervisor.start_server()
+            if declaration_checks is not None:
+                declaration_checks()
+            self._wrote_params = not self.params_path.exists()
             params = write_run_params(
                 params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
                 realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
             )
-            self._wrote_params = True
-            if declaration_checks is not None:
-                declaration_checks()
             if not single_process:
                 for spec in specs:
                     self.supervisor.start(spec, self.params_path)
@@ -557,8 +560,8 @@ class GraphRun:
                 self.executor.add_node(node)
 
     def _refuse_start(self) -> None:
-        """Before the start: end the gated node processes (none joined the graph), remove their
-        logs folder and the run's params file, and this process's ROS context."""
+        """Before the start: end the gated node processes (none joined the graph), remove the logs
+        folder and the params file this run created, and this process's ROS context."""
         if hasattr(self, "node"):
             self.stop()
         else:
@@ -832,11 +835,6 @@ def _speed_problem(speed_kmh: float) -> str | None:
     return _declared_speed_problem(speed_kmh)
 
 
-def _check_declared_speed(speed_kmh: float) -> None:
-    if problem := _declared_speed_problem(speed_kmh):
-        raise ValueError(problem)
-
-
 def _declared_speed_problem(speed_kmh: float) -> str | None:
     """Why the planner's declaration refuses ``speed_kmh`` as its set speed (imports the planner)."""
     from fdwev_planning.planner_node import parameter_specs
@@ -875,6 +873,7 @@ def _checked_arguments(
     checks: list[tuple[str, Callable[[], object]]] = [
         ("--params", lambda: _check_params_file(args.params)),
         ("--scenario", lambda: load_scenario(args.scenario)),
+        ("--controller", lambda: _checked_controller(args.controller)),  # it names the run's files
     ]
     if args.plant_vehicle is not None:
         checks.append(("--plant-vehicle", lambda: load_vehicle_params(args.plant_vehicle)))
@@ -901,19 +900,19 @@ def _checked_arguments(
 
 
 def _declaration_checks(args: argparse.Namespace) -> Callable[[], None]:
-    """The checks of ``--controller`` and ``--plant`` against the registries and of
-    ``--speed-kmh`` and ``--set`` against the nodes' declared parameters (GraphRun's
-    ``declaration_checks``): they import the node modules (rclpy, the planner's SciPy and OSQP,
-    the sim's numba), which a run with one process per node imports in its fork server at the
-    same time. Each refusal is a ValueError naming the argument."""
+    """The checks of ``--speed-kmh`` and ``--set`` against the nodes' declared parameters and of
+    ``--plant`` against the plant registry (GraphRun's ``declaration_checks``): they import the
+    node modules (the planner's SciPy and OSQP, the sim's numba), which a run with one process
+    per node imports in its fork server at the same time. They come after the other arguments'
+    checks and GraphRun's check for an existing bag, before the run's params file is written
+    and any node process is forked. Each refusal is a ValueError naming the argument."""
 
     def check() -> None:
-        checks: list[tuple[str, Callable[[], object]]] = [
-            ("--controller", lambda: _checked_controller(args.controller)),
-        ]
+        if problem := _declared_speed_problem(args.speed_kmh):
+            raise ValueError(f"--speed-kmh: {problem}")
+        checks: list[tuple[str, Callable[[], object]]] = []
         if args.plant is not None:
             checks.append(("--plant", lambda: _checked_plant(args.plant)))
-        checks.append(("--speed-kmh", lambda: _check_declared_speed(args.speed_kmh)))
         for text in args.set:
             checks.append((f"--set {text}",
                            lambda text=text: check_declared_parameter(*parse_parameter_override(text))))

@@ -1,7 +1,7 @@
 """Real-time factor and start-up time of the whole lockstep graph (issues 8 and 16): composed in
 one process against one process per node, CC and MPC, side by side in one run.
 
-Run: ``scripts/bench_graph [--repeats N] [--baseline-tree DIR]``.
+Run: ``scripts/bench_graph [--repeats N] [--baseline-tree DIR] [--via-launcher]``.
 
 Each repeat runs, in turn, every (controller, graph) pair through the scenario (default: the
 park at 30 km/h) with all six nodes, the recorder included, exactly as ``scripts/demo`` and
@@ -16,6 +16,10 @@ park at 30 km/h) with all six nodes, the recorder included, exactly as ``scripts
 Also printed: the CPU time per step of the launcher and every node process together, from the
 first step to the end: on a machine shared with other work the wall-clock figures above swing
 with its load, the work a step costs much less.
+
+Runs go through the launcher's ``GraphRun``, as ``scripts/demo`` starts them; with
+``--via-launcher`` through the launcher's ``main`` as ``scripts/launch`` starts them, its
+argument checks before the graph included (the first step then counts them too).
 
 ``--baseline-tree DIR`` runs another checkout of the project (with its own ``.venv``, e.g. a
 ``git worktree`` of an older commit) in the same loop, alternating with this one run by run, so
@@ -46,12 +50,10 @@ TARGET_FIRST_STEP_S = {"composed": 1.5, "separate": 2.5}
 GRAPHS = {"composed": True, "separate": False}
 THIS_TREE = Path(__file__).resolve().parents[3]
 
-#: One run in a fresh process of a tree's Python: only the launcher's GraphRun, which every
-#: version of the project has; prints the run's figures as one JSON line.
-_ONE_RUN = """
+#: The start of both one-run scripts: their arguments and the CPU time of a set of processes.
+_RUN_PRELUDE = """
 import json, os, sys, time
 from pathlib import Path
-from fdwev_tools.launch import FINAL_STATES, GraphRun
 scenario, controller, speed, out, single = sys.argv[1:6]
 
 def cpu_s(pids):
@@ -61,7 +63,12 @@ def cpu_s(pids):
             fields = f.read().rsplit(")", 1)[1].split()
         total += int(fields[11]) + int(fields[12])  # utime, stime
     return total / os.sysconf("SC_CLK_TCK")
+"""
 
+#: One run in a fresh process of a tree's Python: only the launcher's GraphRun, which every
+#: version of the project has; prints the run's figures as one JSON line.
+_ONE_RUN = _RUN_PRELUDE + """
+from fdwev_tools.launch import FINAL_STATES, GraphRun
 run = GraphRun(scenario, controller, float(speed), Path(out), single_process=single == "1",
                record=True, quiet=True)
 pids = [os.getpid(), *(proc.pid for _, proc in run.supervisor.children)]
@@ -80,12 +87,44 @@ print(json.dumps({"exit_code": result.exit_code, "state": result.state, "message
                   "first_step_monotonic": first_step}))
 """
 
+#: One run as ``scripts/launch`` makes it (``--via-launcher``): the launcher's ``main`` with the
+#: run's arguments, its argument checks included; the figures are read at each of its polls.
+_ONE_LAUNCH = _RUN_PRELUDE + """
+from fdwev_tools import launch
+seen = {}
+poll = launch.GraphRun.poll
+
+def watched_poll(self):
+    result = poll(self)
+    if "first_step" not in seen and self.watcher.state != "waiting":
+        seen["pids"] = [os.getpid(), *(proc.pid for _, proc in self.supervisor.children)]
+        seen["first_step"], seen["first_cpu"] = time.monotonic(), cpu_s(seen["pids"])
+    if result is not None and "first_step" in seen:
+        seen["end_cpu"], seen["result"] = cpu_s(seen["pids"]), result
+    return result
+
+launch.GraphRun.poll = watched_poll
+argv = ["--scenario", scenario, "--controller", controller, "--speed-kmh", speed, "--out", out]
+exit_code = launch.main(argv + (["--single-process"] if single == "1" else []))
+result = seen.get("result")
+values = result.values if result is not None else {}
+steps = int(values.get("steps", 0))
+print()
+print(json.dumps({"exit_code": exit_code, "state": result.state if result else "no_result",
+                  "message": result.message if result else "the launcher ended before a step",
+                  "rtf": float(values.get("real_time_factor", "nan")),
+                  "cpu_ms_per_step": (1e3 * (seen["end_cpu"] - seen["first_cpu"]) / steps if steps
+                                      else float("nan")),
+                  "first_step_monotonic": seen.get("first_step")}))
+"""
+
 
 def run_once(tree: Path, scenario: str, controller: str, speed_kmh: float, out: Path,
-             single_process: bool) -> dict:
+             single_process: bool, via_launcher: bool = False) -> dict:
     """One run of ``tree``'s graph in a fresh process; its figures (``first_step_s`` from the
     process start; CLOCK_MONOTONIC is one clock for every process of the host)."""
-    cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _ONE_RUN, scenario, controller,
+    script = _ONE_LAUNCH if via_launcher else _ONE_RUN
+    cmd = [str(tree / ".venv" / "bin" / "python"), "-c", script, scenario, controller,
            str(speed_kmh), str(out), "1" if single_process else "0"]
     started = time.monotonic()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False,
@@ -140,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--graphs", nargs="+", default=list(GRAPHS), choices=list(GRAPHS))
     parser.add_argument("--baseline-tree", type=Path, default=None, metavar="DIR",
                         help="another checkout of the project (with its .venv) run alternately")
+    parser.add_argument("--via-launcher", action="store_true",
+                        help="each run as scripts/launch makes it: the launcher's main with its "
+                        "argument checks (default: the launcher's GraphRun, as scripts/demo)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
@@ -149,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--baseline-tree: {problem}")
         trees["baseline"] = args.baseline_tree.resolve()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
+    entry = "the launcher's main (scripts/launch)" if args.via_launcher else "GraphRun (scripts/demo)"
+    print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs); runs through {entry}")
     rtf: dict[tuple[str, str, str], list[float]] = {}
     first: dict[tuple[str, str, str], list[float]] = {}
     cpu: dict[tuple[str, str, str], list[float]] = {}
@@ -163,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
                     for tree_name in order:
                         out = Path(tmp) / f"{tree_name}_{repeat}_{controller}_{graph}"
                         fig = run_once(trees[tree_name], args.scenario, controller, args.speed_kmh,
-                                       out, GRAPHS[graph])
+                                       out, GRAPHS[graph], args.via_launcher)
                         if fig["exit_code"] != 0:
                             failures += 1
                             print(f"  {tree_name} {controller} {graph}: {fig['state']}: {fig['message']}")
