@@ -136,3 +136,11 @@ def test_a_run_takes_set_parameters_and_gives_only_the_sim_the_plant_vehicle(tmp
     assert params["sim"]["vehicle_file"] == str(plant_file)
     assert not any(section.get("vehicle_file") for node, section in params.items() if node != "sim")
     assert _largest_rear_steering_angle_rad(out / "cc_30kmh") > 1e-4  # the chassis steers four wheels
+
+
+def test_a_run_name_that_is_no_file_name_is_refused_before_anything_is_made(tmp_path: Path) -> None:
+    from fdwev_tools.launch import GraphRun
+
+    with pytest.raises(ValueError, match="is no file name"):
+        GraphRun("short", "../cc", 30.0, tmp_path / "run")
+    assert not (tmp_path / "run").exists() and list(tmp_path.iterdir()) == []
