@@ -15,31 +15,18 @@ import pytest
 import yaml
 
 from fdwev_tools.run_data import load_run
+from process_table import parents, process_stat
 
 pytestmark = pytest.mark.ros  # the launcher and its node processes
 
 
-def _stat(pid: int) -> tuple[int, str, str] | None:
-    """(parent pid, command name, state) of a live process, None when it is gone."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    name = text[text.index("(") + 1:text.rindex(")")]
-    state, ppid = text[text.rindex(")") + 2:].split()[:2]
-    return int(ppid), name, state
-
-
 def _graph_processes(launcher_pid: int) -> dict[int, str]:
     """The launcher's descendants (its fork server and the node processes) by pid: command name."""
-    parents = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and (stat := _stat(int(entry.name))) is not None:
-            parents[int(entry.name)] = stat
+    table = parents()
     found, frontier = {}, [launcher_pid]
     while frontier:
         parent = frontier.pop()
-        for pid, (ppid, name, _) in parents.items():
+        for pid, (ppid, name, _) in table.items():
             if ppid == parent and pid not in found:
                 found[pid] = name
                 frontier.append(pid)
@@ -55,7 +42,7 @@ def _still_running(processes: dict[int, str]) -> list[str]:
     """Those of ``processes`` that still run (the same pid and command name, not a zombie)."""
     left = []
     for pid, name in processes.items():
-        stat = _stat(pid)
+        stat = process_stat(pid)
         if stat is not None and stat[1] == name and stat[2] != "Z":
             left.append(f"{pid} {name}")
     return left

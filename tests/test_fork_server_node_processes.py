@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -17,6 +18,7 @@ import pytest
 from fdwev_common.graph_contract import START_GATE_FD_ENV
 from fdwev_tools.fork_server import ForkedProcess, ForkServer
 from fdwev_tools.launch import FORK_SERVER_NAME, GraphRun, NodeSpec, Supervisor
+from process_table import parents, running
 
 _PROBE = f'''
 import os, signal, sys, time
@@ -48,14 +50,6 @@ def server(tmp_path: Path) -> Iterator[ForkServer]:
     fork_server = ForkServer(["fork_probe", "broken_probe"], str(tmp_path / "server.log"), env)
     yield fork_server
     fork_server.kill()
-
-
-def _running(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat[stat.rindex(")") + 2] != "Z"  # a zombie has ended (init reaps it when it can)
 
 
 def _wait_for_main(log: Path) -> None:
@@ -125,7 +119,7 @@ def test_a_killed_server_takes_its_node_processes_with_it(
     _wait_for_main(log)
     os.kill(server.process.pid, signal.SIGKILL)
     assert proc.wait(timeout=10.0) == -signal.SIGKILL  # the server's status: it could not report
-    assert not _running(pid)
+    assert not running(pid)
 
 
 def test_a_dead_fork_server_is_reported_as_itself_not_as_a_node(
@@ -160,19 +154,16 @@ def test_a_refused_run_ends_the_server_and_every_node_process_before_it_returns(
     forked = [proc.pid for _, proc in supervisor.children]  # both forked, waiting at their gates
     supervisor.stop_all()  # before the gates opened
     assert supervisor._server.process.poll() is not None
-    assert [pid for pid in forked if _running(pid)] == []
+    assert [pid for pid in forked if running(pid)] == []
 
 
 def _fork_servers_of_this_process() -> list[int]:
     servers = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            command = (stat.parent / "cmdline").read_bytes()
-        except (OSError, ValueError):
-            continue
-        if parent == os.getpid() and b"fdwev_tools.fork_server" in command:
-            servers.append(int(stat.parent.name))
+    for pid, (parent, _name, _state) in parents().items():
+        if parent == os.getpid():
+            with contextlib.suppress(OSError):
+                if b"fdwev_tools.fork_server" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    servers.append(pid)
     return servers
 
 
@@ -192,7 +183,7 @@ def test_a_runs_declaration_checks_overlap_the_servers_imports_and_their_refusal
     with pytest.raises(ValueError, match="refused by the test"):
         GraphRun("short", "cc", 30.0, tmp_path, declaration_checks=refuse)
     assert len(seen["servers"]) == 1 and seen["forked"] == [], seen
-    assert not _running(seen["servers"][0])
+    assert not running(seen["servers"][0])
     assert not (tmp_path / "cc_30kmh.logs").exists() and not (tmp_path / "cc_30kmh.params.yaml").exists()
 
 

@@ -308,7 +308,8 @@ class TypeCatalogue:
     plus any other type whose ``.msg`` file is installed under ``<prefix>/share/<pkg>/msg/``."""
 
     def __init__(self, typestore: Typestore | None = None) -> None:
-        self.typestore = typestore if typestore is not None else _fresh_typestore()
+        # A new store of its own: registering more types touches no one else's.
+        self.typestore = typestore if typestore is not None else make_fdwev_typestore()
         self._unknown: dict[str, str] = {}
 
     def definition(self, msgtype: str) -> tuple[str, str]:
@@ -347,11 +348,6 @@ class TypeCatalogue:
                 for sub in _nested_type_names(fdesc):
                     if sub not in self.typestore.fielddefs:
                         self._register_from_share(sub, depth + 1)
-
-
-def _fresh_typestore() -> Typestore:
-    """A private copy of the fdwev typestore (so that registering more types touches no one else)."""
-    return make_fdwev_typestore()
 
 
 def _nested_type_names(fdesc: object) -> list[str]:
