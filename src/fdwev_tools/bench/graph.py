@@ -170,12 +170,17 @@ def _spread(values: list[float]) -> str:
     return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="bench_graph", description=__doc__.splitlines()[0])
+def add_run_arguments(parser: OneLineParser) -> None:
+    """The graph benchmarks' common arguments: repeats, scenario, speed and controllers."""
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--scenario", default="park")
     parser.add_argument("--speed-kmh", type=float, default=30.0)
     parser.add_argument("--controllers", nargs="+", default=["cc", "mpc"], choices=["cc", "mpc"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineParser(prog="bench_graph", description=__doc__.splitlines()[0])
+    add_run_arguments(parser)
     parser.add_argument("--graphs", nargs="+", default=list(GRAPHS), choices=list(GRAPHS))
     parser.add_argument("--baseline-tree", type=Path, default=None, metavar="DIR",
                         help="another checkout of the project (with its .venv) run alternately")
