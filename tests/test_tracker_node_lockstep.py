@@ -232,3 +232,20 @@ def test_a_bad_trajectory_keeps_the_last_valid_one_and_says_so(rig: Rig, points:
                          10.0, "the bad trajectory reported")
     for k in range(1, 4):  # the tracker goes on with the path it had
         rig.step(k * DT_NS, k * DT_NS * 1e-9 * SPEED, -0.2)
+
+
+def test_a_preview_with_non_finite_values_is_no_input_and_names_each_of_them(rig: Rig) -> None:
+    from rclpy.serialization import serialize_message
+
+    from fdwev_control.tracker_node import _PREVIEW_STATE
+    from fdwev_node.odometry import OdometrySample
+
+    odom = OdometrySample.from_cdr(serialize_message(rig.odometry(DT_NS, 0.16, -0.2)))
+    preview = PreviewState(preview_distance_m=5.0, lateral_deviation_m=math.nan, reference_speed_mps=math.inf)
+    named = r"^preview has non-finite lateral_deviation_m, reference_speed_mps$"
+    with pytest.raises(ValueError, match=named):
+        rig.tracker._tracking_input(DT_NS, odom, _PREVIEW_STATE.decode(serialize_message(preview)))
+    preview = PreviewState(preview_distance_m=5.0, arc_length_m=1.5)
+    good = rig.tracker._tracking_input(DT_NS, odom, _PREVIEW_STATE.decode(serialize_message(preview)))
+    assert good.preview.preview_distance_m == 5.0 and good.preview.arc_length_m == 1.5
+    assert type(good.preview.arc_length_m) is float and good.x_m == pytest.approx(0.16)

@@ -85,22 +85,19 @@ def _yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+#: The Odometry fields :func:`planar_odometry` reads, in its order.
+_PLANAR_FIELDS = (
+    "pose.position.x", "pose.position.y", "pose.orientation.x", "pose.orientation.y",
+    "pose.orientation.z", "pose.orientation.w", "twist.linear.x", "twist.linear.y", "twist.angular.z",
+)
+
+
 def planar_odometry(odom: OdometrySample) -> PlanarOdometry:
     """Pose in the map frame and twist in base_link; raises ValueError naming non-finite fields."""
     qx, qy, qz, qw = odom.orientation
-    raw = {
-        "pose.position.x": odom.x_m,
-        "pose.position.y": odom.y_m,
-        "pose.orientation.x": qx,
-        "pose.orientation.y": qy,
-        "pose.orientation.z": qz,
-        "pose.orientation.w": qw,
-        "twist.linear.x": odom.vx_mps,
-        "twist.linear.y": odom.vy_mps,
-        "twist.angular.z": odom.yaw_rate_radps,
-    }
-    bad = [name for name, value in raw.items() if not math.isfinite(value)]
-    if bad:
+    raw = (odom.x_m, odom.y_m, qx, qy, qz, qw, odom.vx_mps, odom.vy_mps, odom.yaw_rate_radps)
+    if not all(map(math.isfinite, raw)):  # names only for a bad sample: this runs every step
+        bad = [name for name, value in zip(_PLANAR_FIELDS, raw, strict=True) if not math.isfinite(value)]
         raise ValueError("odometry has non-finite " + ", ".join(bad))
     return PlanarOdometry(Pose2D(odom.x_m, odom.y_m, _yaw(qx, qy, qz, qw)), odom.vx_mps, odom.vy_mps,
                           odom.yaw_rate_radps)
