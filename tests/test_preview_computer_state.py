@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fdwev_common.path_geometry import ReferencePath
-from fdwev_control.preview import PreviewComputer, PreviewConfig, max_abs_curvature
+from fdwev_control.preview import PreviewComputer, PreviewConfig
 
 
 def _straight(speed: float) -> ReferencePath:
@@ -71,8 +71,8 @@ def test_curvature_ahead_window_sees_a_bend_before_it_arrives() -> None:
     x = np.linspace(0.0, 100.0, 201)
     curvature = np.where(x > 30.0, 0.1, 0.0)
     path = ReferencePath(x, np.zeros_like(x), np.zeros_like(x), curvature, np.full_like(x, 10.0))
-    assert max_abs_curvature(path, 0.0, 25.0) == 0.0
-    assert max_abs_curvature(path, 15.0, 35.0) == pytest.approx(0.1)
+    assert path.max_abs_curvature(0.0, 25.0) == 0.0
+    assert path.max_abs_curvature(15.0, 35.0) == pytest.approx(0.1)
     computer = PreviewComputer(PreviewConfig(curvature_lookahead_time_s=2.0))
     far = computer.compute(path, 5.0, 0.0, 0.0)
     near = computer.compute(path, 15.0, 0.0, 0.0, hint_arc_length_m=14.0)

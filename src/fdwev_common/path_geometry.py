@@ -142,6 +142,7 @@ class ReferencePath:
         # a step's preview otherwise. The arrays are the path's; it is not changed after this.
         self._lists = {name: getattr(self, name).tolist()
                        for name in ("s", "x", "y", "yaw", "curvature", "speed", "acceleration")}
+        self._abs_curvature = np.abs(self.curvature).tolist()
 
     @property
     def length_m(self) -> float:
@@ -183,6 +184,18 @@ class ReferencePath:
         s, j = self._bracket(arc_length_m)
         return s if s != s else _interp(s, j, self._lists["s"], self._lists["curvature"])
 
+    def max_abs_curvature(self, start_m: float, end_m: float) -> float:
+        """Largest |curvature| over arc lengths [start_m, end_m] (clamped to the path): the
+        interpolated ends and the path's points between them."""
+        arc = self._lists["s"]
+        start = min(max(start_m, 0.0), arc[-1])
+        end = min(max(end_m, start), arc[-1])
+        # NaN propagates as from numpy's max (a NaN end makes the end curvature NaN, whatever
+        # lies between).
+        ends = float_ops.maximum(abs(self.curvature_at(start)), abs(self.curvature_at(end)))
+        inner = self._abs_curvature[bisect.bisect_right(arc, start):bisect.bisect_left(arc, end)]
+        return max(ends, max(inner) if inner else 0.0)
+
     def _bracket(self, arc_length_m: float) -> tuple[float, int]:
         """The arc length clamped to the path and its segment for :func:`_interp`."""
         s = float_ops.clip(float(arc_length_m), 0.0, self.length_m)
@@ -207,21 +220,24 @@ class ReferencePath:
         if hint_arc_length_m is None:
             lo, hi = 0, self.s.size - 1
         else:
-            lo = int(np.searchsorted(self.s, hint_arc_length_m - search_back_m, side="right")) - 1
-            hi = int(np.searchsorted(self.s, hint_arc_length_m + search_ahead_m, side="left")) + 1
+            # bisect on the list: np.searchsorted's indices (a NaN hint, too, gives the same window).
+            arc = self._lists["s"]
+            lo = bisect.bisect_right(arc, hint_arc_length_m - search_back_m) - 1
+            hi = bisect.bisect_left(arc, hint_arc_length_m + search_ahead_m) + 1
             lo = max(lo, 0)
             hi = min(max(hi, lo + 1), self.s.size - 1)
         px = x - self.x[lo:hi]
         py = y - self.y[lo:hi]
         dx = self._seg_dx[lo:hi]
         dy = self._seg_dy[lo:hi]
-        t = np.clip((px * dx + py * dy) / self._seg_len2[lo:hi], 0.0, 1.0)
+        t = ((px * dx + py * dy) / self._seg_len2[lo:hi]).clip(0.0, 1.0)
         dist2 = (px - t * dx) ** 2 + (py - t * dy) ** 2
-        k = int(np.argmin(dist2))
+        k = int(dist2.argmin())
         i = lo + k
         frac = float(t[k])
         seg_len = math.sqrt(self._seg_len2[i])
-        s = float(self.s[i] + frac * seg_len)
+        v = self._lists
+        s = v["s"][i] + frac * seg_len
         # Signed offset: cross product of the segment direction with the vector to the pose.
         cross = (dx[k] * py[k] - dy[k] * px[k]) / seg_len
         beyond = (i == 0 and frac <= 0.0) or (i == self.s.size - 2 and frac >= 1.0)
@@ -231,8 +247,10 @@ class ReferencePath:
             heading = self.yaw[end]
             ex, ey = x - self.x[end], y - self.y[end]
             cross = -math.sin(heading) * ex + math.cos(heading) * ey
-        path_yaw = self.yaw[i] + frac * (self.yaw[i + 1] - self.yaw[i])
-        curvature = self.curvature[i] + frac * (self.curvature[i + 1] - self.curvature[i])
+        # Python floats (the same operations as on numpy's): wrap_angle of a float is cheaper.
+        yaws, curvatures = v["yaw"], v["curvature"]
+        path_yaw = yaws[i] + frac * (yaws[i + 1] - yaws[i])
+        curvature = curvatures[i] + frac * (curvatures[i + 1] - curvatures[i])
         return Projection(
             arc_length_m=s,
             lateral_deviation_m=float(cross),

@@ -15,9 +15,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from fdwev_common import float_ops
 from fdwev_common.param_schema import check_config, tunable
 from fdwev_common.path_geometry import DEFAULT_SEARCH_AHEAD_M, DEFAULT_SEARCH_BACK_M, ReferencePath
 from fdwev_control.fuzzy_preview import FuzzyPreview, FuzzyPreviewConfig
@@ -54,18 +51,6 @@ class PreviewConfig:
         check_config(self)
 
 
-def max_abs_curvature(path: ReferencePath, start_m: float, end_m: float) -> float:
-    """Largest |curvature| of the path over arc lengths [start_m, end_m] (clamped to the path)."""
-    start = min(max(start_m, 0.0), path.length_m)
-    end = min(max(end_m, start), path.length_m)
-    i0 = int(np.searchsorted(path.s, start, side="right"))
-    i1 = int(np.searchsorted(path.s, end, side="left"))
-    # NaN propagates as from numpy's max.
-    ends = float_ops.maximum(abs(path.curvature_at(start)), abs(path.curvature_at(end)))
-    inner = path.curvature[i0:i1]
-    return float(max(ends, float(np.abs(inner).max()) if inner.size else 0.0))
-
-
 class PreviewComputer:
     """Turns (pose, path, last hint) into :class:`PreviewInfo`; stateless between calls."""
 
@@ -83,7 +68,7 @@ class PreviewComputer:
     ) -> PreviewInfo:
         """The preview for one pose. Pass the previous result's ``arc_length_m`` as the hint
         (None after a new path: then the whole path is searched)."""
-        if not all(math.isfinite(v) for v in (x_m, y_m, yaw_rad)):
+        if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(yaw_rad)):
             raise ValueError(f"pose must be finite, got x={x_m}, y={y_m}, yaw={yaw_rad}")
         cfg = self.config
         proj = path.project(
@@ -97,7 +82,7 @@ class PreviewComputer:
         here = path.point_at(proj.arc_length_m)
         reference_speed = here.speed_mps
         window = max(cfg.curvature_lookahead_time_s * abs(reference_speed), cfg.min_curvature_lookahead_m)
-        curvature_ahead = max_abs_curvature(path, proj.arc_length_m, proj.arc_length_m + window)
+        curvature_ahead = path.max_abs_curvature(proj.arc_length_m, proj.arc_length_m + window)
         preview_time = self.fuzzy.preview_time_s(abs(proj.lateral_deviation_m), curvature_ahead)
         preview_distance = max(preview_time * abs(reference_speed), cfg.min_preview_distance_m)
         preview_arc = proj.arc_length_m + preview_distance
