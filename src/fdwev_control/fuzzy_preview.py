@@ -210,7 +210,8 @@ class FuzzyPreview:
         self._output_membership = np.stack(
             [trapezoid_membership(self.output_grid_s, mf) for mf in output_mfs]
         )
-        self._rule_terms = cfg.rule_indices().ravel()
+        #: (deviation term, curvature term, output term) of every rule.
+        self._rules = [(i, j, int(term)) for (i, j), term in np.ndenumerate(cfg.rule_indices())]
         self._n_terms = len(PREVIEW_TERMS)
 
     @property
@@ -220,13 +221,26 @@ class FuzzyPreview:
         centroids = (mu * grid).sum(axis=1) / mu.sum(axis=1)
         return float(centroids.min()), float(centroids.max())
 
-    def rule_strengths(self, abs_deviation_m: float, abs_curvature_1pm: float) -> np.ndarray:
-        """Firing strength of every rule (AND = min), shape (deviation terms, curvature terms)."""
+    def term_strengths(self, abs_deviation_m: float, abs_curvature_1pm: float) -> list[float]:
+        """The clip level of every output term: the largest firing strength (AND = min) of the
+        rules that name it, 0 for a term no rule fires; in the order of PREVIEW_TERMS."""
+        mu_dev, mu_curv = self._input_memberships(abs_deviation_m, abs_curvature_1pm)
+        strengths = [0.0] * self._n_terms
+        # Python floats: the memberships are finite and never -0.0, so min and max are numpy's.
+        for i, j, term in self._rules:
+            strength = min(mu_dev[i], mu_curv[j])
+            if strength > strengths[term]:
+                strengths[term] = strength
+        return strengths
+
+    def _input_memberships(
+        self, abs_deviation_m: float, abs_curvature_1pm: float
+    ) -> tuple[list[float], list[float]]:
+        """Membership of the (clipped) inputs in every deviation and curvature term."""
         dev = min(abs(abs_deviation_m), self._deviation_max)
         curv = min(abs(abs_curvature_1pm), self._curvature_max)
-        mu_dev = np.array([_scalar_trapezoid(dev, mf) for mf in self._deviation_mfs])
-        mu_curv = np.array([_scalar_trapezoid(curv, mf) for mf in self._curvature_mfs])
-        return np.minimum.outer(mu_dev, mu_curv)
+        return ([_scalar_trapezoid(dev, mf) for mf in self._deviation_mfs],
+                [_scalar_trapezoid(curv, mf) for mf in self._curvature_mfs])
 
     def preview_time_s(self, abs_deviation_m: float, abs_curvature_1pm: float) -> float:
         """T_p for one sample: clip-and-max aggregation, centroid defuzzification."""
@@ -235,14 +249,11 @@ class FuzzyPreview:
                 f"fuzzy preview inputs must be finite, got deviation {abs_deviation_m}, "
                 f"curvature {abs_curvature_1pm}"
             )
-        strengths = self.rule_strengths(abs_deviation_m, abs_curvature_1pm).ravel()
-        # Several rules may name the same output term: the term is clipped at their maximum.
-        term_strength = np.zeros(self._n_terms)
-        np.maximum.at(term_strength, self._rule_terms, strengths)
-        aggregated = np.max(np.minimum(self._output_membership, term_strength[:, None]), axis=0)
+        clip_levels = np.array(self.term_strengths(abs_deviation_m, abs_curvature_1pm))
+        aggregated = np.maximum.reduce(np.minimum(self._output_membership, clip_levels[:, None]), axis=0)
         area = aggregated.sum()
         # The config guarantees every input activates some rule, so area > 0.
-        return float(aggregated @ self.output_grid_s / area)
+        return float(aggregated.dot(self.output_grid_s) / area)
 
 
 def _scalar_trapezoid(x: float, mf: Trapezoid) -> float:
