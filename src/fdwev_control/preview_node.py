@@ -20,6 +20,7 @@ config is refused with the reason).
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
@@ -62,11 +63,15 @@ _PREVIEW_STATE = CdrTemplates(lambda frame_id: PreviewState(header=Header(frame_
                               ["header.stamp.sec", "header.stamp.nanosec", *_PREVIEW_FIELDS])
 
 
+#: The PreviewInfo's values in the order of _PREVIEW_FIELDS.
+_preview_values = operator.attrgetter(*_PREVIEW_FIELDS)
+
+
 def preview_bytes(info: PreviewInfo, stamp_ns: int, frame_id: str) -> bytes:
     """The CDR bytes of the PreviewState of ``info`` stamped ``stamp_ns``, in ``frame_id``."""
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-    values = (float(getattr(info, field)) for field in _PREVIEW_FIELDS)
-    return _PREVIEW_STATE.encode((frame_id,), sec, nanosec, *values)
+    # The template packs each value as a double, as float() of it would be.
+    return _PREVIEW_STATE.encode((frame_id,), sec, nanosec, *_preview_values(info))
 
 
 class PreviewNode(Node):
@@ -135,6 +140,8 @@ class PreviewNode(Node):
         self._report(msg, None)
 
     def _report(self, msg: OdometrySample, fault: str | None) -> None:
+        if fault is None and self._faults.fault is None:
+            return  # all is well and was: nothing to report, no stamp to build
         self._faults.report(ns_to_stamp(msg.stamp_ns), fault)
 
 
