@@ -194,15 +194,20 @@ class SteeringAllocator:
 
     def __init__(self, vehicle: VehicleParams) -> None:
         positions = np.array(vehicle.wheel_positions_m(), dtype=float)
-        self._x = positions[:, 0]
-        self._y = positions[:, 1]
         self._lf = vehicle.chassis.cg_to_front_axle_m
+        #: x_i - l_f and y_i of each wheel, as arrays (wheel_angles) and as floats (the limits).
+        self._dx = positions[:, 0] - self._lf
+        self._y = positions[:, 1]
+        self._dx_y = tuple(zip(self._dx.tolist(), self._y.tolist(), strict=True))
         self._wheelbase = vehicle.wheelbase_m
         self._angle_limit = vehicle.steering_actuator.angle_limit_rad
+        self._limit_tan = math.tan(self._angle_limit)
         self._rate_limit = vehicle.steering_actuator.rate_limit_radps
         self._bicycle = LinearBicycle.from_vehicle(vehicle)
         self.geometry = SteeringGeometry()
         self._has_command = False
+        #: (geometry, its wheel_angles as floats): the last step's, the next step's start.
+        self._held: tuple[SteeringGeometry, list[float]] | None = None
 
     def reset(self, geometry: SteeringGeometry | None = None) -> None:
         """Forget the last command (the next one is not rate-limited) or continue from ``geometry``."""
@@ -212,8 +217,15 @@ class SteeringAllocator:
     def wheel_angles(self, geometry: SteeringGeometry) -> np.ndarray:
         """Angles FL, FR, RL, RR of the wheels whose axes pass through the geometry's ICR."""
         k = geometry.inverse_icr_offset_1pm
-        numerator = (self._x - self._lf) * k + geometry.front_axle_tan
+        numerator = self._dx * k + geometry.front_axle_tan
         return np.arctan2(numerator, 1.0 - self._y * k)
+
+    def _held_angles(self) -> list[float]:
+        """wheel_angles(self.geometry) as floats, computed once per geometry."""
+        held = self._held
+        if held is None or held[0] is not self.geometry:
+            held = self._held = (self.geometry, self.wheel_angles(self.geometry).tolist())
+        return held[1]
 
     def rear_ratio(self, mode: str, speed_mps: float, config: ChassisConfig) -> float:
         """tan(delta_r) / tan(delta_f) of the bicycle equivalent in ``mode``."""
@@ -243,11 +255,11 @@ class SteeringAllocator:
         tan(delta_i(s)) = s a_i / (1 - s b_i); |s a_i| <= T (1 - s b_i) <=> s (|a_i| + T b_i) <= T.
         """
         k = geometry.inverse_icr_offset_1pm
-        a = (self._x - self._lf) * k + geometry.front_axle_tan
-        b = self._y * k
-        limit_tan = math.tan(self._angle_limit)
+        front_tan = geometry.front_axle_tan
+        limit_tan = self._limit_tan
         scale = 1.0
-        for a_i, b_i in zip(a, b, strict=True):
+        for dx_i, y_i in self._dx_y:
+            a_i, b_i = dx_i * k + front_tan, y_i * k
             growth = abs(a_i) + limit_tan * b_i
             if growth > 0.0:
                 scale = min(scale, limit_tan / growth)
@@ -289,14 +301,26 @@ class SteeringAllocator:
         if scale < 1.0:
             target = target.scaled(scale)
             limits.append("wheel_angle_limit")
+        angles = self.wheel_angles(target)
         if self._has_command and dt_s is not None:
-            fraction = self._rate_limited_fraction(target, self._rate_limit * dt_s)
-            if fraction < 1.0:
+            max_change_rad = self._rate_limit * dt_s
+            if not self._within_rate(angles, max_change_rad):
+                fraction = self._rate_limited_fraction(target, max_change_rad)
                 target = self.geometry.toward(target, fraction)
+                angles = self.wheel_angles(target)
                 limits.append("steering_rate_limit")
         self.geometry = target
+        self._held = (target, angles.tolist())
         self._has_command = True
-        return self.wheel_angles(target), ratio, limits
+        return angles, ratio, limits
+
+    def _within_rate(self, angles: np.ndarray, max_change_rad: float) -> bool:
+        """Whether every wheel moves at most ``max_change_rad`` from the current geometry's angle
+        (NaN is not within, as numpy's max propagates it)."""
+        largest = 0.0
+        for angle, start in zip(angles.tolist(), self._held_angles(), strict=True):
+            largest = float_ops.maximum(largest, abs(angle - start))
+        return largest <= max_change_rad
 
     def _rate_limited_fraction(self, target: SteeringGeometry, max_change_rad: float) -> float:
         """Largest fraction of the way from the current to the target geometry within the rate.
@@ -304,14 +328,12 @@ class SteeringAllocator:
         Each wheel's tan(angle) is a Moebius function of the fraction, so its angle moves
         monotonically and the feasible fractions form one interval [0, f*]: bisection finds f*.
         """
-        start = self.wheel_angles(self.geometry)
-        if np.max(np.abs(self.wheel_angles(target) - start)) <= max_change_rad:
+        if self._within_rate(self.wheel_angles(target), max_change_rad):
             return 1.0
         low, high = 0.0, 1.0
         for _ in range(_RATE_BISECTION_STEPS):
             middle = 0.5 * (low + high)
-            change = np.abs(self.wheel_angles(self.geometry.toward(target, middle)) - start)
-            if np.max(change) <= max_change_rad:
+            if self._within_rate(self.wheel_angles(self.geometry.toward(target, middle)), max_change_rad):
                 low = middle
             else:
                 high = middle
