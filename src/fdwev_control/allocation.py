@@ -74,6 +74,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -412,6 +413,20 @@ def wheel_force_limits_n(
 
     min(motor torque / r, motor power / (|omega| r), sqrt((mu F_z)^2 - F_y^2)).
     """
+    limits, names = _wheel_force_limits(
+        vehicle, friction_coefficient, normal_load_n, lateral_force_n, angular_speed_radps
+    )
+    return np.array(limits), names
+
+
+def _wheel_force_limits(
+    vehicle: VehicleParams,
+    friction_coefficient: float,
+    normal_load_n: Iterable[float],
+    lateral_force_n: Iterable[float],
+    angular_speed_radps: Iterable[float],
+) -> tuple[list[float], list[str]]:
+    """:func:`wheel_force_limits_n` as lists (the allocator's step works on floats)."""
     radius = vehicle.chassis.wheel_radius_m
     motor = vehicle.drive_motor
     torque_force = motor.torque_limit_nm / radius
@@ -429,7 +444,7 @@ def wheel_force_limits_n(
         )
         limits.append(limit)
         names.append(name)
-    return np.array(limits), names
+    return limits, names
 
 
 def _first_minimum(candidates: tuple[tuple[float, str], ...]) -> tuple[float, str]:
@@ -457,10 +472,26 @@ def distribute_longitudinal_force(
     passes). Returns the forces and a mask of the wheels at their limit. If all wheels are at
     their limit the sum falls short of the demand.
     """
+    forces, saturated = _distribute_longitudinal_force(
+        total_force_n, _cosines(wheel_angles_rad), normal_load_n, force_limit_n
+    )
+    return np.array(forces, dtype=float), np.array(saturated, dtype=bool)
+
+
+def _cosines(wheel_angles_rad: np.ndarray) -> list[float]:
+    # numpy's cos, not math.cos: its vector loop may round otherwise on another CPU (AVX-512).
+    return np.cos(np.asarray(wheel_angles_rad, dtype=float)).tolist()
+
+
+def _distribute_longitudinal_force(
+    total_force_n: float,
+    cosines: list[float],
+    normal_load_n: Iterable[float],
+    force_limit_n: Iterable[float],
+) -> tuple[list[float], list[bool]]:
+    """:func:`distribute_longitudinal_force` on floats, from the wheel angles' cosines."""
     direction = 1.0 if total_force_n >= 0.0 else -1.0
     need = abs(total_force_n)
-    # numpy's cos, not math.cos: its vector loop may round otherwise on another CPU (AVX-512).
-    cosines = np.cos(np.asarray(wheel_angles_rad, dtype=float)).tolist()
     loads = [float_ops.maximum(float(load), 0.0) for load in normal_load_n]
     limits = [float(limit) for limit in force_limit_n]
     if not len(cosines) == len(loads) == len(limits):
@@ -486,7 +517,7 @@ def distribute_longitudinal_force(
             saturated[i] = True
     forces = [direction * float_ops.minimum(m, float_ops.maximum(limit, 0.0))
               for m, limit in zip(magnitude, limits, strict=True)]
-    return np.array(forces, dtype=float), np.array(saturated, dtype=bool)
+    return forces, saturated
 
 
 # ---------------------------------------------------------------------------------------------
@@ -726,19 +757,20 @@ class ChassisAllocator:
         force, error, feedback_clip_sign = self.speed.demand(
             command.target_speed_mps, command.target_acceleration_mps2, measurement.speed_mps, dt, cfg
         )
-        loads = np.asarray(measurement.normal_load_n, dtype=float)
-        capacity, capacity_names = wheel_force_limits_n(
+        loads = measurement.normal_load_n
+        capacity, capacity_names = _wheel_force_limits(
             self.vehicle,
             cfg.friction_coefficient,
             loads,
-            np.asarray(measurement.lateral_force_n, dtype=float),
-            np.asarray(measurement.angular_speed_radps, dtype=float),
+            measurement.lateral_force_n,
+            measurement.angular_speed_radps,
         )
-        forces, saturated = distribute_longitudinal_force(force, angles, loads, capacity)
-        achieved = float_ops.total(
-            f * c for f, c in zip(forces.tolist(), np.cos(angles).tolist(), strict=True))
-        for i in np.flatnonzero(saturated):
-            limits.append(f"{capacity_names[i]}:{WHEEL_NAMES[i]}")
+        cosines = _cosines(angles)
+        forces, saturated = _distribute_longitudinal_force(force, cosines, loads, capacity)
+        achieved = float_ops.total(f * c for f, c in zip(forces, cosines, strict=True))
+        for i, at_limit in enumerate(saturated):
+            if at_limit:
+                limits.append(f"{capacity_names[i]}:{WHEEL_NAMES[i]}")
         unmet = abs(force - achieved) > 1e-6 * max(1.0, abs(force))
         if unmet:
             limits.append("longitudinal_force_unmet")
@@ -751,17 +783,18 @@ class ChassisAllocator:
 
         yaw_moment = 0.0
         if cfg.yaw_moment_enabled and not fallback_reason:
-            forces, yaw_moment, yaw_limited = self._add_yaw_moment(
-                forces, angles, capacity, command, measurement
+            with_pair, yaw_moment, yaw_limited = self._add_yaw_moment(
+                np.array(forces), angles, np.array(capacity), command, measurement
             )
+            forces = with_pair.tolist()
             if yaw_limited:
                 limits.append("yaw_moment_limit")
 
-        torques = forces * self.vehicle.chassis.wheel_radius_m
+        radius = self.vehicle.chassis.wheel_radius_m
         output = ChassisOutput(
             stamp_s=command.stamp_s,
-            steering_angle_rad=_four(angles),
-            torque_nm=_four(torques),
+            steering_angle_rad=_four(angles.tolist()),
+            torque_nm=_four([f * radius for f in forces]),
             demanded_force_n=force,
             achieved_force_n=achieved,
             yaw_moment_nm=yaw_moment,
@@ -888,5 +921,5 @@ class ChassisAllocator:
 _NO_COMMAND = ChassisCommand(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _four(values: np.ndarray) -> tuple[float, float, float, float]:
-    return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
+def _four(values: list[float]) -> tuple[float, float, float, float]:
+    return (values[0], values[1], values[2], values[3])
