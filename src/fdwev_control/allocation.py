@@ -598,20 +598,26 @@ class FallbackRecord:
     active: bool = False
 
 
+_COMMAND_FIELDS = tuple(f.name for f in dataclasses.fields(ChassisCommand))
+_MEASUREMENT_FIELDS = tuple(f.name for f in dataclasses.fields(ChassisMeasurement))
+
+
 def invalid_fields(command: ChassisCommand, measurement: ChassisMeasurement | None = None) -> list[str]:
     """Names of the non-finite (or wrongly sized) fields of a command and a measurement."""
     bad = [
-        f.name for f in dataclasses.fields(command)
-        if isinstance(getattr(command, f.name), float) and not math.isfinite(getattr(command, f.name))
+        name for name in _COMMAND_FIELDS
+        if isinstance(value := getattr(command, name), float) and not math.isfinite(value)
     ]
     if measurement is not None:
-        for f in dataclasses.fields(measurement):
-            value = getattr(measurement, f.name)
-            values = tuple(value) if isinstance(value, (tuple, list, np.ndarray)) else (value,)
-            if isinstance(value, (tuple, list, np.ndarray)) and len(values) != 4:
-                bad.append(f"measurement.{f.name} (size {len(values)}, expected 4)")
-            elif not all(math.isfinite(v) for v in values):
-                bad.append(f"measurement.{f.name}")
+        for name in _MEASUREMENT_FIELDS:
+            value = getattr(measurement, name)
+            if not isinstance(value, (tuple, list, np.ndarray)):
+                if not math.isfinite(value):
+                    bad.append(f"measurement.{name}")
+            elif len(value) != 4:
+                bad.append(f"measurement.{name} (size {len(value)}, expected 4)")
+            elif not all(map(math.isfinite, value)):
+                bad.append(f"measurement.{name}")
     return bad
 
 
