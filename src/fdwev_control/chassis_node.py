@@ -116,6 +116,7 @@ class ChassisNode(Node):
         topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states, raw=True)
 
+        #: Samples: (ChassisCommand, refusal) of a steering command, OdometrySample, WheelStates.
         self._join: LockstepJoin[bytes] = LockstepJoin(("steering", "odometry", "wheel_states"))
         self._newest_steering_ns: int | None = None
         self._started = False
@@ -194,7 +195,7 @@ class ChassisNode(Node):
             else:
                 self.get_logger().error(f"{reason} (before the first valid command: not answered)")
             return
-        self._join.offer("steering", stamp, msg)
+        self._join.offer("steering", stamp, (command, refusal))
         self._try_answer(stamp)
 
     def _measurement_at(self, stamp: int) -> ChassisMeasurement | None:
@@ -236,14 +237,14 @@ class ChassisNode(Node):
         if inputs is None:
             return
         measurement = _measurement_from(inputs["odometry"], inputs["wheel_states"])
-        refusal = steering_command_refusal(inputs["steering"])
+        command, refusal = inputs["steering"]
         if refusal:
             # With the step's own measurement, as any command: the same answer whatever the order.
             self._tracker_refusals += 1
             reason = f"tracker refuses to command: {refusal}"
             output = self._allocator.fallback(stamp / _NS, reason, measurement)
         else:
-            output = self._allocator.step(_command_from(inputs["steering"]), measurement)
+            output = self._allocator.step(command, measurement)
         self._started = True
         self._publish(stamp, output)
 
@@ -270,9 +271,7 @@ class ChassisNode(Node):
 
     def _publish(self, stamp: int, output: ChassisOutput, by_watchdog: bool = False) -> None:
         sec, nanosec = divmod(stamp, _NS)
-        angles, torques = (np.asarray(v, dtype=float).reshape(4).tolist()
-                           for v in (output.steering_angle_rad, output.torque_nm))
-        data = _WHEEL_COMMAND.encode(sec, nanosec, *angles, *torques)
+        data = _WHEEL_COMMAND.encode(sec, nanosec, *output.steering_angle_rad, *output.torque_nm)
         self._wheel_pub.publish(data)  # CDR bytes: no conversion of a message from Python
         self._join.answer(stamp, data)
         self._answered_by_watchdog = by_watchdog
@@ -358,7 +357,7 @@ def _command_from(msg: Any) -> ChassisCommand:
 def _measurement_from(odometry: OdometrySample, wheels: Any) -> ChassisMeasurement:
     """``wheels``: a decoded WheelStates (fdwev_node.cdr.CdrDecoder's named tuple)."""
     def four(values: Any) -> tuple[float, float, float, float]:
-        return tuple(float(v) for v in values)  # type: ignore[return-value]
+        return tuple(map(float, values))  # type: ignore[return-value]
 
     return ChassisMeasurement(
         speed_mps=odometry.vx_mps,
