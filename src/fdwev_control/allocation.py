@@ -196,10 +196,9 @@ class SteeringAllocator:
     def __init__(self, vehicle: VehicleParams) -> None:
         positions = np.array(vehicle.wheel_positions_m(), dtype=float)
         self._lf = vehicle.chassis.cg_to_front_axle_m
-        #: x_i - l_f and y_i of each wheel, as arrays (wheel_angles) and as floats (the limits).
-        self._dx = positions[:, 0] - self._lf
-        self._y = positions[:, 1]
-        self._dx_y = tuple(zip(self._dx.tolist(), self._y.tolist(), strict=True))
+        #: (x_i - l_f, y_i) of each wheel, as floats: numpy's per-call cost on four numbers is
+        #: more than the arithmetic.
+        self._dx_y = tuple(zip((positions[:, 0] - self._lf).tolist(), positions[:, 1].tolist(), strict=True))
         self._wheelbase = vehicle.wheelbase_m
         self._angle_limit = vehicle.steering_actuator.angle_limit_rad
         self._limit_tan = math.tan(self._angle_limit)
@@ -218,8 +217,10 @@ class SteeringAllocator:
     def wheel_angles(self, geometry: SteeringGeometry) -> np.ndarray:
         """Angles FL, FR, RL, RR of the wheels whose axes pass through the geometry's ICR."""
         k = geometry.inverse_icr_offset_1pm
-        numerator = self._dx * k + geometry.front_axle_tan
-        return np.arctan2(numerator, 1.0 - self._y * k)
+        front_tan = geometry.front_axle_tan
+        numerator = [dx_i * k + front_tan for dx_i, _ in self._dx_y]
+        # numpy's arctan2 (its vector loop), as ever: it may round otherwise than math.atan2.
+        return np.arctan2(numerator, [1.0 - y_i * k for _, y_i in self._dx_y])
 
     def _held_angles(self) -> list[float]:
         """wheel_angles(self.geometry) as floats, computed once per geometry."""
