@@ -355,16 +355,14 @@ def _command_from(msg: Any) -> ChassisCommand:
 
 
 def _measurement_from(odometry: OdometrySample, wheels: Any) -> ChassisMeasurement:
-    """``wheels``: a decoded WheelStates (fdwev_node.cdr.CdrDecoder's named tuple)."""
-    def four(values: Any) -> tuple[float, float, float, float]:
-        return tuple(map(float, values))  # type: ignore[return-value]
-
+    """``wheels``: a decoded WheelStates (fdwev_node.cdr.CdrDecoder's named tuple: its float64[4]
+    fields are tuples of four floats already)."""
     return ChassisMeasurement(
         speed_mps=odometry.vx_mps,
         yaw_rate_radps=odometry.yaw_rate_radps,
-        normal_load_n=four(wheels.normal_load_n),
-        lateral_force_n=four(wheels.lateral_force_n),
-        angular_speed_radps=four(wheels.angular_speed_radps),
+        normal_load_n=wheels.normal_load_n,
+        lateral_force_n=wheels.lateral_force_n,
+        angular_speed_radps=wheels.angular_speed_radps,
     )
 
 
