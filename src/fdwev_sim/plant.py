@@ -140,14 +140,15 @@ class CommandLimits:
 
 @njit(cache=True)
 def _wheel_quantities(
-    state: np.ndarray, mu: float, p: np.ndarray, wheels: np.ndarray, tyre: np.ndarray
-) -> np.ndarray:
-    """Rows Q_* (loads, slips, tyre forces in wheel and body frame, torques) for the four wheels.
+    state: np.ndarray, mu: float, p: np.ndarray, wheels: np.ndarray, tyre: np.ndarray, q: np.ndarray
+) -> None:
+    """Fill ``q`` (N_WHEEL_ROWS x N_WHEELS) with the rows Q_* (loads, slips, tyre forces in wheel
+    and body frame, torques) of the four wheels.
 
     One compiled pass over the wheels (a loop, not numpy array expressions: inside numba each
-    array expression allocates a temporary, which made the derivative slower).
+    array expression allocates a temporary, which made the derivative slower; for the same
+    reason the caller owns ``q``).
     """
-    q = np.empty((N_WHEEL_ROWS, N_WHEELS))
     # Quasi-static load transfer from the lagged body accelerations.
     longitudinal = p[P_MASS] * state[AX_LAGGED] * p[P_CG_HEIGHT] / p[P_WHEELBASE]
     lateral = p[P_MASS] * state[AY_LAGGED] * p[P_CG_HEIGHT] / p[P_TRACK]
@@ -184,7 +185,6 @@ def _wheel_quantities(
         q[Q_FY_BODY, i] = fx * sin_s + fy * cos_s
         q[Q_DELIVERED, i] = delivered
         q[Q_ROLLING_MOMENT, i] = p[P_ROLLING] * radius * load * rolling_direction
-    return q
 
 
 @njit(cache=True)
@@ -205,9 +205,12 @@ def _derivative(
     p: np.ndarray,
     wheels: np.ndarray,
     tyre: np.ndarray,
-) -> np.ndarray:
-    """d state / dt (the equations of the module docstring)."""
-    q = _wheel_quantities(state, mu, p, wheels, tyre)
+    q: np.ndarray,
+    d: np.ndarray,
+) -> None:
+    """Fill ``d`` with d state / dt (the equations of the module docstring); ``q`` is scratch
+    for the wheel quantities."""
+    _wheel_quantities(state, mu, p, wheels, tyre, q)
     ax, ay = _body_accelerations(state, q, p)
     vx = state[VX]
     vy = state[VY]
@@ -215,7 +218,6 @@ def _derivative(
     cos_yaw = math.cos(state[YAW])
     sin_yaw = math.sin(state[YAW])
 
-    d = np.empty(N_STATES)
     d[X] = vx * cos_yaw - vy * sin_yaw
     d[Y] = vx * sin_yaw + vy * cos_yaw
     d[YAW] = yaw_rate
@@ -233,7 +235,6 @@ def _derivative(
     d[YAW_RATE] = yaw_moment / p[P_IZ]
     d[AX_LAGGED] = (ax - state[AX_LAGGED]) / p[P_LOAD_LAG]
     d[AY_LAGGED] = (ay - state[AY_LAGGED]) / p[P_LOAD_LAG]
-    return d
 
 
 @njit(cache=True)
@@ -248,16 +249,51 @@ def _integrate_rk4(
     dt: float,
     history: np.ndarray,
 ) -> np.ndarray:
-    """Advance ``history.shape[0]`` RK4 steps; row i of ``history`` receives the state after step i."""
+    """Advance ``history.shape[0]`` RK4 steps; row i of ``history`` receives the state after step i.
+
+    The stages and slopes live in buffers allocated once per call (array expressions would
+    allocate a temporary for each); each element is computed as ``x + h k`` and
+    ``x + dt/6 (k1 + 2 k2 + 2 k3 + k4)``, in that order.
+    """
     x = state.copy()
+    q = np.empty((N_WHEEL_ROWS, N_WHEELS))
+    buffers = np.empty((5, N_STATES))
+    k1, k2, k3, k4, stage = buffers[0], buffers[1], buffers[2], buffers[3], buffers[4]
     for i in range(history.shape[0]):
-        k1 = _derivative(x, steer_cmd, torque_cmd, mu, p, wheels, tyre)
-        k2 = _derivative(x + 0.5 * dt * k1, steer_cmd, torque_cmd, mu, p, wheels, tyre)
-        k3 = _derivative(x + 0.5 * dt * k2, steer_cmd, torque_cmd, mu, p, wheels, tyre)
-        k4 = _derivative(x + dt * k3, steer_cmd, torque_cmd, mu, p, wheels, tyre)
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        _derivative(x, steer_cmd, torque_cmd, mu, p, wheels, tyre, q, k1)
+        _rk4_stage(x, 0.5 * dt, k1, stage)
+        _derivative(stage, steer_cmd, torque_cmd, mu, p, wheels, tyre, q, k2)
+        _rk4_stage(x, 0.5 * dt, k2, stage)
+        _derivative(stage, steer_cmd, torque_cmd, mu, p, wheels, tyre, q, k3)
+        _rk4_stage(x, dt, k3, stage)
+        _derivative(stage, steer_cmd, torque_cmd, mu, p, wheels, tyre, q, k4)
+        for j in range(N_STATES):
+            x[j] = x[j] + (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         history[i, :] = x
     return x
+
+
+@njit(cache=True)
+def clip_to_limit(values: np.ndarray, limit: float, clipped: np.ndarray, flags: np.ndarray) -> bool:
+    """``clipped = np.clip(values, -limit, limit)`` and ``flags = clipped != values`` (the
+    bounds applied in np.clip's order and comparisons); False, the outputs incomplete, if a
+    value is not finite."""
+    for i in range(values.size):
+        value = values[i]
+        if not math.isfinite(value):
+            return False
+        bounded = value if value > -limit else -limit
+        bounded = bounded if bounded < limit else limit
+        clipped[i] = bounded
+        flags[i] = bounded != value
+    return True
+
+
+@njit(cache=True)
+def _rk4_stage(x: np.ndarray, h: float, k: np.ndarray, stage: np.ndarray) -> None:
+    """stage = x + h k, element by element."""
+    for j in range(x.size):
+        stage[j] = x[j] + h * k[j]
 
 
 # =====================================================================================================
@@ -409,11 +445,14 @@ class FourWheelPlant:
         """
         steer = np.asarray(command.steering_angle_rad, dtype=float).reshape(N_WHEELS)
         torque = np.asarray(command.torque_nm, dtype=float).reshape(N_WHEELS)
-        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(torque))):
+        steer_clipped, torque_clipped = np.empty(N_WHEELS), np.empty(N_WHEELS)
+        limits = CommandLimits(np.empty(N_WHEELS, dtype=bool), np.empty(N_WHEELS, dtype=bool))
+        if not (
+            clip_to_limit(steer, self.steering_limit_rad, steer_clipped, limits.steering_clipped)
+            and clip_to_limit(torque, self.torque_limit_nm, torque_clipped, limits.torque_clipped)
+        ):
             raise ValueError("wheel commands must be finite")
-        steer_clipped = np.clip(steer, -self.steering_limit_rad, self.steering_limit_rad)
-        torque_clipped = np.clip(torque, -self.torque_limit_nm, self.torque_limit_nm)
-        self.last_limits = CommandLimits(steer_clipped != steer, torque_clipped != torque)
+        self.last_limits = limits
         steps = integration_steps(duration_s, self._step_s)
         history = np.empty((steps, N_STATES))
         self._state = _integrate_rk4(
@@ -430,7 +469,8 @@ class FourWheelPlant:
     def sample(self, state: np.ndarray | None = None) -> VehicleSample:
         """Pose, twist, accelerations and per-wheel tyre quantities of ``state`` (default: now)."""
         x = self._state if state is None else np.ascontiguousarray(state, dtype=float)
-        q = _wheel_quantities(x, self.mu, self._params, self._wheels, self._tyre)
+        q = np.empty((N_WHEEL_ROWS, N_WHEELS))
+        _wheel_quantities(x, self.mu, self._params, self._wheels, self._tyre, q)
         ax, ay = _body_accelerations(x, q, self._params)
         return VehicleSample(
             x_m=float(x[X]),
