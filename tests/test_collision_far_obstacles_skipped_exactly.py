@@ -89,8 +89,10 @@ def test_bound_keeps_every_circle_within_the_threshold() -> None:
     left_out = 0
     for threshold in (0.0, 0.5, 2.0, 5.0):
         for i in range(poses.shape[0]):
-            near = obstacles_within(poses[i : i + 1], xyr, reach, threshold)
-            assert near[clearance[i] <= threshold].all()
-            left_out += int((~near).sum())
+            near, may_touch = obstacles_within(poses[i : i + 1], xyr, reach, threshold)
+            assert set(np.flatnonzero(clearance[i] <= threshold)) <= set(near.tolist())
+            assert may_touch or not (clearance[i] <= 0.0).any()
+            left_out += xyr.shape[0] - near.size
     assert left_out > 0
-    assert not obstacles_within(np.full((2, 3), math.nan), xyr, reach, math.inf).any()
+    near, may_touch = obstacles_within(np.full((2, 3), math.nan), xyr, reach, 1e6)
+    assert near.size == 0 and not may_touch

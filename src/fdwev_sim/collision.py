@@ -24,26 +24,35 @@ BOUND_ROUNDING = 1e-9
 
 
 @njit(cache=True)
-def obstacles_within(poses: np.ndarray, xyr: np.ndarray, reach_m: float, threshold_m: float) -> np.ndarray:
-    """Which circles (rows x, y, radius of ``xyr``) a footprint at one of ``poses`` (rows x, y,
-    ...) may come within ``threshold_m`` of, with ``reach_m`` the body's farthest point from the
-    pose (the mass centre).
+def obstacles_within(
+    poses: np.ndarray, xyr: np.ndarray, reach_m: float, threshold_m: float
+) -> tuple[np.ndarray, bool]:
+    """The circles (rows x, y, radius of ``xyr``; their indices) a footprint at one of ``poses``
+    (rows x, y, ...) may come within ``threshold_m`` (>= 0) of, and whether one of them may be
+    touched; ``reach_m`` is the body's farthest point from the pose (the mass centre).
 
     The clearance is at least the circle's distance from the mass centre less ``reach_m`` and
     the radius (no body point is farther; a centre inside the body is at most ``reach_m`` less
-    its distance from the boundary); a circle is kept unless that bound, less a rounding
-    allowance, exceeds ``threshold_m`` for every pose. A pose that is not finite keeps none.
+    its distance from the boundary). A circle is kept if that bound, less a rounding allowance,
+    is at most ``threshold_m`` for some pose (a pose that is not finite counts for none).
     """
-    near = np.zeros(xyr.shape[0], dtype=np.bool_)
+    near = np.empty(xyr.shape[0], dtype=np.int64)
+    count = 0
+    may_touch = False
     for j in range(xyr.shape[0]):
         cx, cy, radius = xyr[j, 0], xyr[j, 1], xyr[j, 2]
+        closest = math.inf
         for i in range(poses.shape[0]):
             px, py = poses[i, 0], poses[i, 1]
             allowance = BOUND_ROUNDING * (1.0 + abs(px) + abs(py) + abs(cx) + abs(cy) + radius + reach_m)
-            if math.hypot(cx - px, cy - py) - reach_m - radius - allowance <= threshold_m:
-                near[j] = True
-                break
-    return near
+            bound = math.hypot(cx - px, cy - py) - reach_m - radius - allowance
+            if bound < closest:  # never for NaN
+                closest = bound
+        if closest <= threshold_m:
+            near[count] = j
+            count += 1
+            may_touch = may_touch or closest <= 0.0
+    return near[:count], may_touch
 
 
 class CollisionMonitor:
@@ -76,11 +85,13 @@ class CollisionMonitor:
         poses = np.atleast_2d(poses)
         threshold = max(self.min_clearance_m, 0.0)
         bounds_input = np.ascontiguousarray(poses, dtype=float)
-        near = np.flatnonzero(obstacles_within(bounds_input, self._xyr, self._reach_m, threshold))
+        near, may_touch = obstacles_within(bounds_input, self._xyr, self._reach_m, threshold)
         if near.size == 0:
             return False
         clearance = self.clearances(poses, near)
         self.min_clearance_m = min(self.min_clearance_m, float(clearance.min()))
+        if not may_touch:
+            return False
         touched = near[np.flatnonzero((clearance <= 0.0).any(axis=0))]
         for index in touched:
             obstacle_id = self.obstacles[index].id
