@@ -472,23 +472,25 @@ class FourWheelPlant:
         q = np.empty((N_WHEEL_ROWS, N_WHEELS))
         _wheel_quantities(x, self.mu, self._params, self._wheels, self._tyre, q)
         ax, ay = _body_accelerations(x, q, self._params)
+        x_m, y_m, yaw, vx, vy, yaw_rate = x[: YAW_RATE + 1].tolist()
+        # The per-wheel quantities are rows of this call's own q (views); the state's are copies.
         return VehicleSample(
-            x_m=float(x[X]),
-            y_m=float(x[Y]),
-            yaw_rad=float(x[YAW]),
-            vx_mps=float(x[VX]),
-            vy_mps=float(x[VY]),
-            yaw_rate_radps=float(x[YAW_RATE]),
-            longitudinal_acceleration_mps2=float(ax),
-            lateral_acceleration_mps2=float(ay),
+            x_m=x_m,
+            y_m=y_m,
+            yaw_rad=yaw,
+            vx_mps=vx,
+            vy_mps=vy,
+            yaw_rate_radps=yaw_rate,
+            longitudinal_acceleration_mps2=ax,
+            lateral_acceleration_mps2=ay,
             steering_angle_rad=x[STEER].copy(),
             angular_speed_radps=x[OMEGA].copy(),
-            torque_nm=q[Q_DELIVERED].copy(),
-            longitudinal_slip=q[Q_SLIP_RATIO].copy(),
+            torque_nm=q[Q_DELIVERED],
+            longitudinal_slip=q[Q_SLIP_RATIO],
             slip_angle_rad=np.arctan(q[Q_TAN_SLIP_ANGLE]),
-            normal_load_n=q[Q_LOAD].copy(),
-            longitudinal_force_n=q[Q_FX].copy(),
-            lateral_force_n=q[Q_FY].copy(),
+            normal_load_n=q[Q_LOAD],
+            longitudinal_force_n=q[Q_FX],
+            lateral_force_n=q[Q_FY],
         )
 
 

@@ -72,9 +72,12 @@ class StateDelayLine:
         size = self.steps + 1
         rows = history[-size:]
         n = rows.shape[0]
-        index = (self._newest + 1 + np.arange(n)) % size
-        self._buffer[index] = rows
-        self._newest = int(index[-1])
+        start = (self._newest + 1) % size
+        # At most two slices: up to the buffer's end, then from its start.
+        first = min(n, size - start)
+        self._buffer[start : start + first] = rows[:first]
+        self._buffer[: n - first] = rows[first:]
+        self._newest = (start + n - 1) % size
 
     def delayed(self) -> np.ndarray:
         """The state ``steps`` integration steps before the newest one."""
@@ -120,7 +123,9 @@ class SensorModel:
     def measure(self) -> VehicleSample:
         """The sample a sensor reports now: the plant's sample of the delayed state, plus noise."""
         out = self.plant.sample(self.delay.delayed())
-        noise = self._rng.standard_normal(self._std.size) * self._std if self.noise_enabled else None
+        if not self.noise_enabled:
+            return dataclasses.replace(out, yaw_rad=math.remainder(out.yaw_rad, 2.0 * math.pi))
+        noise = self._rng.standard_normal(self._std.size) * self._std
         omega = out.angular_speed_radps.copy()
         steer = out.steering_angle_rad.copy()
         values = np.array(
@@ -129,10 +134,9 @@ class SensorModel:
                 out.longitudinal_acceleration_mps2, out.lateral_acceleration_mps2,
             ]
         )
-        if noise is not None:
-            values += noise[:8]
-            omega += noise[8:12]
-            steer += noise[12:16]
+        values += noise[:8]
+        omega += noise[8:12]
+        steer += noise[12:16]
         return dataclasses.replace(
             out,
             x_m=float(values[0]),

@@ -95,6 +95,7 @@ from fdwev_sim.sensing import SensorNoiseConfig
 
 NODE_NAME = contract.SIM_NODE
 _WHEEL_COMMAND = CdrDecoder(WheelCommand)
+_STEERING_ROW = WHEEL_STATE_FIELDS.index("steering_angle_rad")
 MODES = ("lockstep", "realtime")
 #: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
 LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
@@ -545,14 +546,13 @@ class SimNode(Node):
         odom_bytes = odom.encode(sec, nanosec, m.x_m, m.y_m, qz, qw, m.vx_mps, m.vy_mps, m.yaw_rate_radps)
         imu_bytes = imu.encode(sec, nanosec, qz, qw, m.yaw_rate_radps, m.longitudinal_acceleration_mps2,
                                m.lateral_acceleration_mps2)
-        wheel_values = np.concatenate([np.asarray(getattr(m, name), dtype=float).reshape(4)
-                                       for name in WHEEL_STATE_FIELDS])
-        wheels_bytes = wheels.encode(sec, nanosec, *wheel_values.tolist())
+        wheel_values = np.array([getattr(m, name) for name in WHEEL_STATE_FIELDS], dtype=float)
+        wheels_bytes = wheels.encode(sec, nanosec, *wheel_values.reshape(wheel_values.size).tolist())
         if not self._tf_pub.get_subscription_count():  # TF is for viewers and bags only
             return clock.encode(sec, nanosec), odom_bytes, imu_bytes, wheels_bytes, None
         places = [sec, nanosec, m.x_m, m.y_m, qz, qw]
-        for angle in m.steering_angle_rad:
-            places += [sec, nanosec, *_yaw_quaternion(float(angle))]
+        for angle in wheel_values[_STEERING_ROW].tolist():
+            places += [sec, nanosec, *_yaw_quaternion(angle)]
         return clock.encode(sec, nanosec), odom_bytes, imu_bytes, wheels_bytes, tf.encode(*places)
 
     def _publish_diagnostics(self) -> None:
