@@ -77,7 +77,7 @@ def check_wheel_command(
     ):
         if len(values) != N_WHEELS:
             return f"{name} has {len(values)} entries, expected {N_WHEELS}"
-        for i, value in enumerate(values):
+        for i, value in enumerate(values.tolist()):  # Python floats: cheaper to test than numpy's
             if not math.isfinite(value):
                 return f"{name}[{i}] ({WHEEL_NAMES[i]}) is {value}"
             if abs(value) > limit * (1.0 + LIMIT_TOLERANCE):

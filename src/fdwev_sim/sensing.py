@@ -124,7 +124,9 @@ class SensorModel:
         """The sample a sensor reports now: the plant's sample of the delayed state, plus noise."""
         out = self.plant.sample(self.delay.delayed())
         if not self.noise_enabled:
-            return dataclasses.replace(out, yaw_rad=math.remainder(out.yaw_rad, 2.0 * math.pi))
+            yaw = math.remainder(out.yaw_rad, 2.0 * math.pi)
+            # Within (-pi, pi] the remainder is the yaw itself (zero's sign kept): the sample as it is.
+            return out if yaw == out.yaw_rad else dataclasses.replace(out, yaw_rad=yaw)
         noise = self._rng.standard_normal(self._std.size) * self._std
         omega = out.angular_speed_radps.copy()
         steer = out.steering_angle_rad.copy()
