@@ -88,7 +88,7 @@ from fdwev_node.odometry import quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
 from fdwev_node.runtime import run_node
 from fdwev_sim.plant import PlantConfig
-from fdwev_sim.plant_interface import PlantPlugin, VehicleSample
+from fdwev_sim.plant_interface import N_WHEELS, PlantPlugin, VehicleSample
 from fdwev_sim.plant_registry import BUILTIN_PLANTS, DEFAULT_PLANT, build_plant, plant_registry
 from fdwev_sim.runner import NS_PER_S, CommandOutcome, SimConfig, SimulationRunner
 from fdwev_sim.sensing import SensorNoiseConfig
@@ -546,8 +546,10 @@ class SimNode(Node):
         odom_bytes = odom.encode(sec, nanosec, m.x_m, m.y_m, qz, qw, m.vx_mps, m.vy_mps, m.yaw_rate_radps)
         imu_bytes = imu.encode(sec, nanosec, qz, qw, m.yaw_rate_radps, m.longitudinal_acceleration_mps2,
                                m.lateral_acceleration_mps2)
-        wheel_values = np.array([getattr(m, name) for name in WHEEL_STATE_FIELDS], dtype=float)
-        wheels_bytes = wheels.encode(sec, nanosec, *wheel_values.reshape(wheel_values.size).tolist())
+        wheel_values = np.array([getattr(m, name) for name in WHEEL_STATE_FIELDS], dtype=float).reshape(
+            len(WHEEL_STATE_FIELDS), N_WHEELS
+        )
+        wheels_bytes = wheels.encode(sec, nanosec, *wheel_values.ravel().tolist())
         if not self._tf_pub.get_subscription_count():  # TF is for viewers and bags only
             return clock.encode(sec, nanosec), odom_bytes, imu_bytes, wheels_bytes, None
         places = [sec, nanosec, m.x_m, m.y_m, qz, qw]
