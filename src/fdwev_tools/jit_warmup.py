@@ -3,9 +3,9 @@
 ``scripts/setup`` runs this once: every built-in controller (CC; MPC in front steering and with
 free rear steering in ``four_wheel``) tracks a straight path for a moment in the linear closed
 loop, the plant takes one step and the sim's collision check looks at it, which compiles each
-numba function for the argument types a run uses and writes it to numba's cache (beside the sources, or ``NUMBA_CACHE_DIR``). A live
-switch to the MPC after setup then loads the cache instead of compiling on the tracker's build
-thread.
+numba function for the argument types a run uses and writes it to numba's cache (beside the
+sources, or ``NUMBA_CACHE_DIR``). A live switch to the MPC after setup then loads the cache
+instead of compiling on the tracker's build thread.
 """
 
 from __future__ import annotations
