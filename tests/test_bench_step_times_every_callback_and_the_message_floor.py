@@ -44,7 +44,7 @@ def test_the_composed_graphs_lockstep_callbacks_are_timed_once_a_step(tmp_path: 
     for name in ("sim:chassis/wheel_cmd", "preview:vehicle/odom", "tracker:control/preview",
                  "chassis:control/steering_cmd"):
         timed = run.callbacks[name]
-        assert abs(timed.calls - run.steps) <= 2, name
+        assert abs(timed.calls - run.steps) <= 2, name  # the step in flight, a re-send
         assert timed.seconds > 0.0
     inside = sum(t.seconds for t in run.callbacks.values())
     assert 0.0 < inside < run.step_s * run.steps

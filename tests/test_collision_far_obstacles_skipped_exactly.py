@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from fdwev_common.footprint import VehicleFootprint, rectangle_circle_distance
 from fdwev_common.scenario import CircleObstacle
@@ -81,7 +82,7 @@ def test_a_single_pose_and_a_pose_inside_an_obstacle() -> None:
 
 def test_bound_keeps_every_circle_within_the_threshold() -> None:
     rng = np.random.default_rng(3)
-    reach = math.hypot(max(FOOTPRINT.front_m, FOOTPRINT.rear_m), FOOTPRINT.half_width_m)
+    reach = FOOTPRINT.reach_m
     poses = np.column_stack([rng.uniform(-10, 10, 50), rng.uniform(-10, 10, 50), rng.uniform(-4, 4, 50)])
     xyr = np.column_stack([rng.uniform(-15, 15, 40), rng.uniform(-15, 15, 40), rng.uniform(0.1, 3, 40)])
     clearance = rectangle_circle_distance(poses[:, 0], poses[:, 1], poses[:, 2], FOOTPRINT,
@@ -96,3 +97,10 @@ def test_bound_keeps_every_circle_within_the_threshold() -> None:
     assert left_out > 0
     near, may_touch = obstacles_within(np.full((2, 3), math.nan), xyr, reach, 1e6)
     assert near.size == 0 and not may_touch
+
+
+def test_poses_that_are_not_rows_of_x_y_yaw_are_refused_naming_their_shape() -> None:
+    monitor = CollisionMonitor(FOOTPRINT, (CircleObstacle("a", 30.0, 0.0, 1.0),))
+    for bad in (np.zeros((3, 1)), np.zeros((3, 2)), np.zeros((2, 3, 3))):
+        with pytest.raises(ValueError, match=r"rows of x, y, yaw; got an array of shape"):
+            monitor.check(bad)

@@ -21,6 +21,14 @@ def test_clip_and_flags_equal_numpy_clip_bit_for_bit() -> None:
         assert flags.tolist() == (expected != values).tolist()
 
 
+def test_a_zero_limit_keeps_the_sign_of_a_zero_as_numpy_clip_does() -> None:
+    values = np.array([-0.0, 0.0, -0.3, 0.3])
+    clipped, flags = np.empty(4), np.empty(4, dtype=bool)
+    assert clip_to_limit(values, 0.0, clipped, flags)
+    assert clipped.tobytes() == np.clip(values, -0.0, 0.0).tobytes()
+    assert flags.tolist() == [False, False, True, True]
+
+
 def test_a_value_that_is_not_finite_is_refused() -> None:
     for bad in (math.nan, math.inf, -math.inf):
         values = np.array([0.1, bad, 0.2, 0.3])

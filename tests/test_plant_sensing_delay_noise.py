@@ -69,3 +69,29 @@ def test_delay_must_be_a_whole_number_of_integration_steps() -> None:
         SensorModel(plant, 0.0655)
     with pytest.raises(ValueError, match="position_std_m"):
         SensorModel(plant, 0.065, SensorNoiseConfig(position_std_m=-1.0))
+
+
+class _NumpyScalarPlant(FourWheelPlant):
+    """A plugin-like plant whose sample's numbers are numpy scalars and whose wheel arrays it keeps."""
+
+    def sample(self, state: np.ndarray):
+        import dataclasses
+
+        out = super().sample(state)
+        numbers = {name: np.float64(getattr(out, name)) for name in (
+            "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
+            "longitudinal_acceleration_mps2", "lateral_acceleration_mps2")}
+        return dataclasses.replace(out, **numbers)
+
+
+def test_without_noise_the_measurement_reports_python_floats_and_its_own_wheel_arrays_for_any_plant() -> None:
+    plant = _NumpyScalarPlant(VEHICLE, initial_speed_mps=10.0)
+    sensors = SensorModel(plant, 0.0)
+    reference = SensorModel(FourWheelPlant(VEHICLE, initial_speed_mps=10.0), 0.0).measure()
+    sample = sensors.measure()
+    for name in ("x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
+                 "longitudinal_acceleration_mps2", "lateral_acceleration_mps2"):
+        assert type(getattr(sample, name)) is float, name
+        assert getattr(sample, name) == getattr(reference, name), name
+    assert sample.steering_angle_rad.tobytes() == reference.steering_angle_rad.tobytes()
+    assert type(reference.x_m) is float  # the built-in plant's sample passes as it is

@@ -8,6 +8,7 @@ and ``half_width_m`` to each side.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,11 @@ class VehicleFootprint:
     front_m: float
     rear_m: float
     half_width_m: float
+
+    @property
+    def reach_m(self) -> float:
+        """The body's farthest point from the mass centre [m] (a corner)."""
+        return math.hypot(max(self.front_m, self.rear_m), self.half_width_m)
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams) -> VehicleFootprint:

@@ -329,9 +329,8 @@ class SteeringAllocator:
 
         Each wheel's tan(angle) is a Moebius function of the fraction, so its angle moves
         monotonically and the feasible fractions form one interval [0, f*]: bisection finds f*.
+        Called for a target beyond the rate (``step`` has checked the whole way).
         """
-        if self._within_rate(self.wheel_angles(target), max_change_rad):
-            return 1.0
         low, high = 0.0, 1.0
         for _ in range(_RATE_BISECTION_STEPS):
             middle = 0.5 * (low + high)

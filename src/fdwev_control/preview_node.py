@@ -140,8 +140,8 @@ class PreviewNode(Node):
         self._report(msg, None)
 
     def _report(self, msg: OdometrySample, fault: str | None) -> None:
-        if fault is None and self._faults.fault is None:
-            return  # all is well and was: nothing to report, no stamp to build
+        if not self._faults.publishes(fault):
+            return
         self._faults.report(ns_to_stamp(msg.stamp_ns), fault)
 
 

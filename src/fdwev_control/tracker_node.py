@@ -119,8 +119,8 @@ BUILD_CHECK_PERIOD_S = 0.02
 BUILD_SWITCH_INTERVAL_S = 0.0005
 _NS = 1_000_000_000
 _PREVIEW_STATE = CdrDecoder(PreviewState)
-#: The PreviewState fields a PreviewInfo holds, in the dataclass' order.
-_PREVIEW_FIELDS = operator.attrgetter(*PreviewInfo.__dataclass_fields__)
+#: The values of the PreviewState fields a PreviewInfo holds, in the dataclass' order.
+_preview_values = operator.attrgetter(*PreviewInfo.__dataclass_fields__)
 
 
 def steering_command_template(controller: str, steering_mode: str) -> SteeringCommand:
@@ -576,7 +576,7 @@ class TrackerNode(Node):
         age_s = (stamp - self._path_stamp_ns) / _NS
         if max_age > 0.0 and age_s > max_age:
             raise TrackingRefusal(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
-        values = tuple(map(float, _PREVIEW_FIELDS(preview_msg)))
+        values = tuple(map(float, _preview_values(preview_msg)))
         if not all(map(math.isfinite, values)):
             bad = [f for f, v in zip(PreviewInfo.__dataclass_fields__, values, strict=True)
                    if not math.isfinite(v)]
@@ -619,8 +619,8 @@ class TrackerNode(Node):
         return float(angle), limits
 
     def _report(self, odom_msg: OdometrySample, fault: str | None) -> None:
-        if fault is None and self._faults.fault is None:
-            return  # all is well, as every step: nothing to publish (InputFaultReporter.report)
+        if not self._faults.publishes(fault):
+            return
         values = {"controller": self._controller_name, "stamp_ns": str(odom_msg.stamp_ns)}
         self._faults.report(ns_to_stamp(odom_msg.stamp_ns), fault, values)
 

@@ -31,8 +31,14 @@ class InputFaultReporter:
         self._consequence = consequence
         self.fault: str | None = None
 
+    def publishes(self, fault: str | None) -> bool:
+        """Whether :meth:`report` of ``fault`` publishes: a fault does, and the first report of no
+        fault after one; no fault while all is well (every step) does not, so a caller need not
+        build the stamp and values then."""
+        return fault is not None or self.fault is not None
+
     def report(self, stamp: Any, fault: str | None, values: dict[str, str] | None = None) -> None:
-        if fault is None and self.fault is None:
+        if not self.publishes(fault):
             return
         self.fault = fault
         level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.OK

@@ -62,8 +62,6 @@ class CollisionMonitor:
         self.footprint = footprint
         self.obstacles = obstacles
         self._xyr = np.array([[o.x_m, o.y_m, o.radius_m] for o in obstacles], dtype=float).reshape(-1, 3)
-        #: The body's farthest point from the mass centre [m] (a corner).
-        self._reach_m = math.hypot(max(footprint.front_m, footprint.rear_m), footprint.half_width_m)
         #: Smallest signed clearance seen so far [m] (inf without obstacles; <= 0 on contact).
         self.min_clearance_m = math.inf
         #: Ids of the obstacles touched, in the order of first contact.
@@ -83,9 +81,11 @@ class CollisionMonitor:
         if self._xyr.shape[0] == 0:
             return False
         poses = np.atleast_2d(poses)
+        if poses.ndim != 2 or poses.shape[1] < 3:
+            raise ValueError(f"poses must be rows of x, y, yaw; got an array of shape {poses.shape}")
         threshold = max(self.min_clearance_m, 0.0)
-        bounds_input = np.ascontiguousarray(poses, dtype=float)
-        near, may_touch = obstacles_within(bounds_input, self._xyr, self._reach_m, threshold)
+        rows = np.ascontiguousarray(poses, dtype=float)  # the kernel's layout
+        near, may_touch = obstacles_within(rows, self._xyr, self.footprint.reach_m, threshold)
         if near.size == 0:
             return False
         clearance = self.clearances(poses, near)

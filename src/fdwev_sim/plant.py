@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from fdwev_common import float_ops
 from fdwev_common.param_schema import check_config, from_model, tunable
 from fdwev_common.scenario import Pose2D
 from fdwev_common.vehicle_params import GRAVITY_MPS2, VehicleParams, tyre_cornering_stiffness_npr
@@ -273,17 +274,19 @@ def _integrate_rk4(
     return x
 
 
+#: np.clip of one number (fdwev_common.float_ops.clip), compiled for the plant's kernels.
+_clip = njit(cache=True)(float_ops.clip)
+
+
 @njit(cache=True)
 def clip_to_limit(values: np.ndarray, limit: float, clipped: np.ndarray, flags: np.ndarray) -> bool:
-    """``clipped = np.clip(values, -limit, limit)`` and ``flags = clipped != values`` (the
-    bounds applied in np.clip's order and comparisons); False, the outputs incomplete, if a
-    value is not finite."""
+    """``clipped = np.clip(values, -limit, limit)`` and ``flags = clipped != values``; False,
+    the outputs incomplete, if a value is not finite."""
     for i in range(values.size):
         value = values[i]
         if not math.isfinite(value):
             return False
-        bounded = value if value > -limit else -limit
-        bounded = bounded if bounded < limit else limit
+        bounded = _clip(value, -limit, limit)
         clipped[i] = bounded
         flags[i] = bounded != value
     return True

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,13 @@ class StateDelayLine:
         return self._buffer[(self._newest + 1) % (self.steps + 1)].copy()
 
 
+#: The scalar fields of a VehicleSample that the sensor reports (noise in this order).
+_SAMPLE_SCALARS = operator.attrgetter(
+    "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
+    "longitudinal_acceleration_mps2", "lateral_acceleration_mps2",
+)
+
+
 class SensorModel:
     """Delayed, optionally noisy measurements of a :class:`VehiclePlant`."""
 
@@ -123,22 +131,21 @@ class SensorModel:
     def measure(self) -> VehicleSample:
         """The sample a sensor reports now: the plant's sample of the delayed state, plus noise."""
         out = self.plant.sample(self.delay.delayed())
-        if not self.noise_enabled:
+        scalars = _SAMPLE_SCALARS(out)
+        if not self.noise_enabled and all(type(value) is float for value in scalars):
             yaw = math.remainder(out.yaw_rad, 2.0 * math.pi)
             # Within (-pi, pi] the remainder is the yaw itself (zero's sign kept): the sample as it is.
             return out if yaw == out.yaw_rad else dataclasses.replace(out, yaw_rad=yaw)
-        noise = self._rng.standard_normal(self._std.size) * self._std
+        # With noise, or a plant whose numbers are not Python floats (a plugin's numpy scalars):
+        # every field a float or a fresh array, as the sensor reports it.
         omega = out.angular_speed_radps.copy()
         steer = out.steering_angle_rad.copy()
-        values = np.array(
-            [
-                out.x_m, out.y_m, out.yaw_rad, out.vx_mps, out.vy_mps, out.yaw_rate_radps,
-                out.longitudinal_acceleration_mps2, out.lateral_acceleration_mps2,
-            ]
-        )
-        values += noise[:8]
-        omega += noise[8:12]
-        steer += noise[12:16]
+        values = np.array(scalars)
+        if self.noise_enabled:
+            noise = self._rng.standard_normal(self._std.size) * self._std
+            values += noise[:8]
+            omega += noise[8:12]
+            steer += noise[12:16]
         return dataclasses.replace(
             out,
             x_m=float(values[0]),

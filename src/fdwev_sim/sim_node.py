@@ -306,6 +306,11 @@ class SimNode(Node):
             f"waiting for {self._start_gate_description()}"
         )
 
+    @property
+    def steps(self) -> int:
+        """Control periods advanced so far (the ``steps`` of the run status)."""
+        return self._runner.step_index
+
     def _start_gate_description(self) -> str:
         return "; ".join(
             f"{', '.join(names)} on {publisher.topic_name}"

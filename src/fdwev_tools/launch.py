@@ -669,6 +669,11 @@ class GraphRun:
         if not self._poll_tick.done():
             self._poll_tick.set_result(None)
 
+    @property
+    def composed_nodes(self) -> tuple[Any, ...]:
+        """The graph's nodes in this process (``single_process``; none with one process per node)."""
+        return tuple(self._nodes)
+
     def stop(self, finished: bool = False) -> None:
         """Stop every node and process; safe to call twice.
 

@@ -16,8 +16,8 @@ Run: ``scripts/bench_step [--controllers cc mpc] [--repeats N] [--floor-steps N]
 2. **The graph**, composed as ``scripts/demo`` runs it (the launcher's ``GraphRun``, the
    recorder included), with every subscription and timer callback timed from the first step to
    the end: calls and microseconds per step by node and topic, and what a step's wall time
-   spends outside them (the executor, DDS, the launcher's poll). The timers add about a
-   microsecond a callback; the run's real-time factor is printed with them.
+   spends outside them (the executor and DDS). The run's real-time factor is printed with the
+   timers, which add their own small cost to every callback.
 3. **Budgets.** The wall time a step may take for each real-time factor issue 16 asks of the
    composed graph (control period / factor), beside the floor and the graph's own step.
 
@@ -129,9 +129,14 @@ def message_floor(steps: int, with_recorder: bool, match_timeout_s: float = 10.0
     from fdwev_node.topics import publisher, subscription
 
     payloads = step_payloads()
+    # A namespace of its own (the graph-wide topics remapped into it, as a launch in a namespace
+    # does): another graph in the domain, a run's or another null graph's, cannot count as a step.
+    namespace = f"/bench_step_floor_{os.getpid()}"
+    remaps = [arg for rule in contract.namespace_remaps(namespace) for arg in ("-r", rule)]
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, args=["--ros-args", "-r", f"__ns:={namespace}", *remaps])
     nodes: dict[str, Node] = {}
+    executor = None
     try:
         for name in contract.GRAPH_NODES:
             sim_time = Parameter("use_sim_time", value=name in contract.SIM_TIME_NODES)
@@ -177,14 +182,15 @@ def message_floor(steps: int, with_recorder: bool, match_timeout_s: float = 10.0
         ]
         if with_recorder:
             readers += [(contract.RECORDER_NODE, topic, held) for topic in STEP_TOPICS]
-        subscriptions = [subscription(nodes[node], topic, callback, raw=True)
-                         for node, topic, callback in readers]
+        for node, topic, callback in readers:
+            subscription(nodes[node], topic, callback, raw=True)  # the node keeps it
         executor = make_executor(context=context)
         for node in nodes.values():
             executor.add_node(node)
         # Start once every publisher has matched every reader of its topic (a reliable, volatile
         # writer drops what it sent before), as the sim's start gate waits for its readers.
         expected = collections.Counter(topic.name for _, topic, _ in readers)
+        expected[contract.CLOCK.name] += len(contract.SIM_TIME_NODES)  # their time sources
         deadline = time.monotonic() + match_timeout_s
         while any(pub.get_subscription_count() < expected[name] for pub, name in publishers):
             if time.monotonic() > deadline:
@@ -200,11 +206,10 @@ def message_floor(steps: int, with_recorder: bool, match_timeout_s: float = 10.0
                 if time.monotonic() - waited > STALL_S:
                     raise RuntimeError(f"the null graph stalled after {count[0]} of {steps} steps")
                 executor.spin_once(timeout_sec=STALL_S)
-        wall = done[0] - start
-        executor.shutdown()
-        del subscriptions
-        return wall / steps
+        return (done[0] - start) / steps
     finally:
+        if executor is not None:
+            executor.shutdown()
         for node in nodes.values():
             node.destroy_node()
         rclpy.shutdown(context=context)
@@ -228,19 +233,19 @@ def graph_step(controller: str, scenario: str, speed_kmh: float, out: Path) -> G
         run = GraphRun(scenario, controller, speed_kmh, out, single_process=True, record=True, quiet=True)
         result = None
         try:
+            (sim,) = (node for node in run.composed_nodes if node.get_name() == contract.SIM_NODE)
             while (result := run.poll()) is None and run.watcher.state == "waiting":
                 pass
             for total in totals.values():
                 total.calls, total.seconds = 0, 0.0
-            start = time.perf_counter()
+            start, first_step = time.perf_counter(), sim.steps
             while result is None:
                 result = run.poll()
-            wall = time.perf_counter() - start
+            wall, steps = time.perf_counter() - start, sim.steps - first_step
         finally:
             run.stop(finished=result is not None and result.state in FINAL_STATES)
     if result.exit_code != 0:
         raise RuntimeError(f"{controller} run ended {result.state}: {result.message}")
-    steps = int(result.values["steps"])
     return GraphStep(wall / steps, float(result.values["real_time_factor"]), dict(totals), steps)
 
 
@@ -285,7 +290,6 @@ def main(argv: list[str] | None = None) -> int:
     floor = statistics.median(floors[True])
     for controller, repeats in runs.items():
         step = statistics.median(r.step_s for r in repeats)
-        steps = repeats[0].steps
         print(f"\n{controller}, {args.scenario} at {args.speed_kmh:g} km/h composed: "
               f"{_spread_us([r.step_s for r in repeats])} us per step; per callback, median over the "
               "repeats:")
@@ -296,19 +300,19 @@ def main(argv: list[str] | None = None) -> int:
                                             for r in repeats)
                     for name in names}
         for name in sorted(names, key=per_step.__getitem__, reverse=True):
-            calls = statistics.median(r.callbacks.get(name, CallbackTime()).calls for r in repeats)
+            calls = statistics.median(r.callbacks.get(name, CallbackTime()).calls / r.steps for r in repeats)
             if 1e6 * per_step[name] < 0.5:
                 continue
-            print(f"| {name} | {calls / steps:.2f} | {1e6 * per_step[name] / (calls / steps):.1f} | "
+            print(f"| {name} | {calls:.2f} | {1e6 * per_step[name] / calls:.1f} | "
                   f"{1e6 * per_step[name]:.1f} | {100 * per_step[name] / step:.0f} % |")
         inside = sum(per_step.values())
-        print(f"| (outside the callbacks: executor, DDS, poll) | | | {1e6 * (step - inside):.1f} | "
+        print(f"| (outside the timed callbacks: executor and DDS) | | | {1e6 * (step - inside):.1f} | "
               f"{100 * (step - inside) / step:.0f} % |")
         target = TARGET_RTF[(controller, "composed")]
         budget = period_s / target
-        print(f"budget of >= {target:g}x: {1e6 * budget:.0f} us per step; this step {1e6 * step:.0f} us, "
-              f"of which the message floor is {1e6 * floor:.0f} us and the callbacks' own work "
-              f"{1e6 * (step - floor):.0f} us")
+        print(f"budget of >= {target:g}x: {1e6 * budget:.0f} us per step; this step {1e6 * step:.0f} us: "
+              f"the message floor {1e6 * floor:.0f} us, {1e6 * (step - floor):.0f} us beyond it "
+              f"(the timed callbacks together {1e6 * inside:.0f} us)")
     return 0
 
 
