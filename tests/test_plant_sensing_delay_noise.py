@@ -7,7 +7,7 @@ import pytest
 
 from fdwev_common.vehicle_params import load_vehicle_params
 from fdwev_sim.plant import VX, YAW_RATE, FourWheelPlant, X
-from fdwev_sim.plant_interface import WheelCommandValues
+from fdwev_sim.plant_interface import SCALAR_FIELDS, WheelCommandValues
 from fdwev_sim.sensing import SensorModel, SensorNoiseConfig
 
 VEHICLE = load_vehicle_params()
@@ -78,9 +78,7 @@ class _NumpyScalarPlant(FourWheelPlant):
         import dataclasses
 
         out = super().sample(state)
-        numbers = {name: np.float64(getattr(out, name)) for name in (
-            "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
-            "longitudinal_acceleration_mps2", "lateral_acceleration_mps2")}
+        numbers = {name: np.float64(getattr(out, name)) for name in SCALAR_FIELDS}
         return dataclasses.replace(out, **numbers)
 
 
@@ -89,8 +87,7 @@ def test_without_noise_the_measurement_reports_python_floats_and_its_own_wheel_a
     sensors = SensorModel(plant, 0.0)
     reference = SensorModel(FourWheelPlant(VEHICLE, initial_speed_mps=10.0), 0.0).measure()
     sample = sensors.measure()
-    for name in ("x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
-                 "longitudinal_acceleration_mps2", "lateral_acceleration_mps2"):
+    for name in SCALAR_FIELDS:
         assert type(getattr(sample, name)) is float, name
         assert getattr(sample, name) == getattr(reference, name), name
     assert sample.steering_angle_rad.tobytes() == reference.steering_angle_rad.tobytes()

@@ -20,7 +20,6 @@ config is refused with the reason).
 
 from __future__ import annotations
 
-import operator
 from typing import Any
 
 from fdwev_msgs.msg import PreviewState, ReferenceTrajectory
@@ -32,7 +31,7 @@ from fdwev_common.lockstep_join import Arrival, LockstepJoin
 from fdwev_common.path_geometry import ReferencePath
 from fdwev_control import fuzzy_preview, preview
 from fdwev_control.preview import PreviewComputer
-from fdwev_control.tracking import PreviewInfo
+from fdwev_control.tracking import PREVIEW_FIELDS, PreviewInfo, preview_values
 from fdwev_msgs_py.conversions import ns_to_stamp, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.cdr import CdrTemplates
@@ -55,23 +54,17 @@ def computer_from(values: dict[str, Any]) -> PreviewComputer:
     )
 
 
-#: The PreviewState fields that carry a PreviewInfo (of the same names).
-_PREVIEW_FIELDS = list(PreviewInfo.__dataclass_fields__)
 #: The PreviewState as CDR bytes, one template per frame id (published as they are: no conversion
 #: of a message from Python).
 _PREVIEW_STATE = CdrTemplates(lambda frame_id: PreviewState(header=Header(frame_id=frame_id)),
-                              ["header.stamp.sec", "header.stamp.nanosec", *_PREVIEW_FIELDS])
-
-
-#: The PreviewInfo's values in the order of _PREVIEW_FIELDS.
-_preview_values = operator.attrgetter(*_PREVIEW_FIELDS)
+                              ["header.stamp.sec", "header.stamp.nanosec", *PREVIEW_FIELDS])
 
 
 def preview_bytes(info: PreviewInfo, stamp_ns: int, frame_id: str) -> bytes:
     """The CDR bytes of the PreviewState of ``info`` stamped ``stamp_ns``, in ``frame_id``."""
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     # The template packs each value as a double, as float() of it would be.
-    return _PREVIEW_STATE.encode((frame_id,), sec, nanosec, *_preview_values(info))
+    return _PREVIEW_STATE.encode((frame_id,), sec, nanosec, *preview_values(info))
 
 
 class PreviewNode(Node):

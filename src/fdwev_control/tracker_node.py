@@ -73,7 +73,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import operator
 import sys
 import threading
 import time
@@ -96,7 +95,15 @@ from fdwev_common.plugin_registry import load_plugins
 from fdwev_common.vehicle_params import VehicleParams
 from fdwev_control import cc_controller
 from fdwev_control.mpc_config import MpcConfig
-from fdwev_control.tracking import PLUGIN_GROUP, ControllerPlugin, PathTracker, PreviewInfo, TrackingInput
+from fdwev_control.tracking import (
+    PLUGIN_GROUP,
+    PREVIEW_FIELDS,
+    ControllerPlugin,
+    PathTracker,
+    PreviewInfo,
+    TrackingInput,
+    preview_values,
+)
 from fdwev_msgs_py.conversions import ns_to_stamp, stamp_to_ns, trajectory_from_msg
 from fdwev_node import topics
 from fdwev_node.cdr import CdrDecoder, CdrTemplates, decode_or_report
@@ -119,8 +126,6 @@ BUILD_CHECK_PERIOD_S = 0.02
 BUILD_SWITCH_INTERVAL_S = 0.0005
 _NS = 1_000_000_000
 _PREVIEW_STATE = CdrDecoder(PreviewState)
-#: The values of the PreviewState fields a PreviewInfo holds, in the dataclass' order.
-_preview_values = operator.attrgetter(*PreviewInfo.__dataclass_fields__)
 
 
 def steering_command_template(controller: str, steering_mode: str) -> SteeringCommand:
@@ -576,9 +581,9 @@ class TrackerNode(Node):
         age_s = (stamp - self._path_stamp_ns) / _NS
         if max_age > 0.0 and age_s > max_age:
             raise TrackingRefusal(f"trajectory stale: {age_s:.3f} s old (trajectory_max_age_s {max_age})")
-        values = tuple(map(float, _preview_values(preview_msg)))
+        values = tuple(map(float, preview_values(preview_msg)))
         if not all(map(math.isfinite, values)):
-            bad = [f for f, v in zip(PreviewInfo.__dataclass_fields__, values, strict=True)
+            bad = [f for f, v in zip(PREVIEW_FIELDS, values, strict=True)
                    if not math.isfinite(v)]
             raise ValueError("preview has non-finite " + ", ".join(bad))
         info = PreviewInfo(*values)

@@ -10,6 +10,7 @@ finds it at start and the ``controller`` parameter can then name it, live.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -36,6 +37,12 @@ class PreviewInfo:
     preview_lateral_offset_m: float
     reference_speed_mps: float
     reference_acceleration_mps2: float
+
+
+#: The names of :class:`PreviewInfo`'s fields (the PreviewState's fields of the same names).
+PREVIEW_FIELDS = tuple(PreviewInfo.__dataclass_fields__)
+#: The values of those fields of a PreviewInfo, or of a decoded PreviewState, in that order.
+preview_values = operator.attrgetter(*PREVIEW_FIELDS)
 
 
 @dataclass(frozen=True)

@@ -89,6 +89,11 @@ class VehicleSample:
     lateral_force_n: np.ndarray
 
 
+#: The scalar fields of :class:`VehicleSample`, in its order.
+SCALAR_FIELDS = (
+    "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
+    "longitudinal_acceleration_mps2", "lateral_acceleration_mps2",
+)
 #: The per-wheel fields of :class:`VehicleSample` (the arrays of fdwev_msgs/WheelStates).
 WHEEL_FIELDS = (
     "steering_angle_rad", "angular_speed_radps", "torque_nm", "longitudinal_slip", "slip_angle_rad",

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdwev_common.param_schema import check_config, tunable
-from fdwev_sim.plant_interface import N_WHEELS, VehiclePlant, VehicleSample
+from fdwev_sim.plant_interface import N_WHEELS, SCALAR_FIELDS, VehiclePlant, VehicleSample
 
 
 @dataclass(frozen=True)
@@ -85,11 +85,8 @@ class StateDelayLine:
         return self._buffer[(self._newest + 1) % (self.steps + 1)].copy()
 
 
-#: The scalar fields of a VehicleSample that the sensor reports (noise in this order).
-_SAMPLE_SCALARS = operator.attrgetter(
-    "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_radps",
-    "longitudinal_acceleration_mps2", "lateral_acceleration_mps2",
-)
+#: The scalar fields of a VehicleSample, as the sensor reports them (noise in this order).
+_SAMPLE_SCALARS = operator.attrgetter(*SCALAR_FIELDS)
 
 
 class SensorModel:
