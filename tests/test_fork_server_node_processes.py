@@ -17,7 +17,7 @@ import pytest
 
 from fdwev_common.graph_contract import START_GATE_FD_ENV
 from fdwev_tools.fork_server import ForkedProcess, ForkServer
-from fdwev_tools.launch import FORK_SERVER_NAME, GraphRun, NodeSpec, Supervisor
+from fdwev_tools.launch import FORK_ORDER, FORK_SERVER_NAME, GRAPH, GraphRun, NodeSpec, Supervisor
 from process_table import parents, running
 
 _PROBE = f'''
@@ -220,3 +220,32 @@ def test_the_servers_preparation_leaves_the_work_of_a_childs_first_log_line_done
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     before, after = map(int, out.split())
     assert before == 0 and after > 0, out
+
+
+def test_a_node_process_is_forked_once_its_own_module_is_imported_not_after_every_module(
+    tmp_path: Path,
+) -> None:
+    """The first request's process runs its main while the server still imports the second
+    request's (slow) module: the server forks each node as soon as its module is in."""
+    path = _probe_path(tmp_path)
+    (tmp_path / "slow_probe.py").write_text(textwrap.dedent(f'''
+        import pathlib, time
+        time.sleep(3.0)
+        pathlib.Path({str(tmp_path / "slow_imported")!r}).write_text(repr(time.monotonic()))
+        {textwrap.indent(textwrap.dedent(_PROBE), "        ").strip()}
+    '''))
+    fork_server = ForkServer([], str(tmp_path / "server.log"), {**os.environ, "PYTHONPATH": path})
+    try:
+        quick, quick_log = _fork(fork_server, tmp_path, "quick", "fork_probe", "ok")
+        slow, _ = _fork(fork_server, tmp_path, "slow", "slow_probe", "ok")
+        _wait_for_main(quick_log)
+        assert not (tmp_path / "slow_imported").exists(), "the quick node waited for the slow module"
+        assert quick.wait(timeout=30.0) == 0 and slow.wait(timeout=30.0) == 0
+        slow_imported_at = float((tmp_path / "slow_imported").read_text())
+        assert fork_server.forked_at["quick"] < slow_imported_at <= fork_server.forked_at["slow"]
+    finally:
+        fork_server.kill()
+
+
+def test_the_fork_order_names_every_node_of_the_graph_once() -> None:
+    assert sorted(FORK_ORDER) == sorted(spec.name for spec in GRAPH)

@@ -10,6 +10,12 @@ start gate; it runs its module's ``main`` with the command line a ``python -m MO
 would have had. Only the imports are shared (copy-on-write pages), and nothing is created before
 the fork that a child could share with another: no thread, no ROS context.
 
+A node process is forked as soon as its own module is imported: it makes its ROS context and
+node while the server imports the next module (the launcher asks for them in the order of
+``fdwev_tools.launch.FORK_ORDER``), so on a machine of several cores the first step no longer
+waits for every import and then for every node. While no request waits, the server imports the
+modules it was started with ahead.
+
 The server is the children's parent, so it reaps them and reports each one's exit status to the
 launcher, which sees them through :class:`ForkedProcess`, the part of ``subprocess.Popen`` that it
 uses. A child gets SIGTERM when the server dies, and the server when the launcher dies, so a
@@ -17,7 +23,8 @@ killed launcher still leaves no node behind.
 
 Protocol, on a SOCK_SEQPACKET socket pair: the launcher sends one JSON request per node
 (``name``, ``module``, ``argv``) with two file descriptors, its log file and its start gate's
-read end; the server answers ``{"name", "pid"}`` once forked and ``{"pid", "exit"}`` once reaped
+read end; the server answers ``{"name", "pid", "forked_at"}`` once forked (``forked_at`` its
+``time.monotonic()``) and ``{"pid", "exit"}`` once reaped
 (``exit`` as ``Popen.returncode``: negative for a signal). The launcher closing its end ends the
 requests; the server exits once every child has ended.
 """
@@ -38,7 +45,7 @@ import sys
 import time
 import traceback
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,8 +116,18 @@ def _reap(sock: socket.socket, children: set[int]) -> None:
         _send(sock, {"pid": pid, "exit": os.waitstatus_to_exitcode(status)})
 
 
-def serve(sock: socket.socket) -> ForkRequest | None:
-    """Fork a child per request until the launcher closes its end, then reap the children.
+def _import_for_forks(module: str) -> None:
+    """Import ``module`` here, so that the children forked from now on share it; a module that
+    fails to import fails again in its child, into the node's own log."""
+    if module not in sys.modules:
+        with contextlib.suppress(Exception):
+            importlib.import_module(module)
+        _prepare_shared_state()
+
+
+def serve(sock: socket.socket, ahead: Sequence[str] = ()) -> ForkRequest | None:
+    """Fork a child per request, once its module is imported, until the launcher closes its end;
+    then reap the children. While no request waits, import the modules of ``ahead``.
 
     Returns None in the server once every child has ended, and the child's request in a child:
     the fork returns from here, so that the child unwinds the server's frames before its node
@@ -121,8 +138,13 @@ def serve(sock: socket.socket) -> ForkRequest | None:
     signal.set_wakeup_fd(wake_write)
     children: set[int] = set()
     requests_open = True
+    ahead = [module for module in ahead if module not in sys.modules]
     while requests_open or children:
-        ready, _, _ = select.select([sock, wake_read] if requests_open else [wake_read], [], [])
+        timeout = 0.0 if requests_open and ahead else None
+        ready, _, _ = select.select([sock, wake_read] if requests_open else [wake_read], [], [], timeout)
+        if not ready and ahead:
+            _import_for_forks(ahead.pop(0))
+            continue
         if wake_read in ready:
             with contextlib.suppress(BlockingIOError):
                 os.read(wake_read, 512)
@@ -138,6 +160,7 @@ def serve(sock: socket.socket) -> ForkRequest | None:
             continue
         fields = json.loads(data)
         request = ForkRequest(fields["name"], fields["module"], fields["argv"], fds[0], fds[1])
+        _import_for_forks(request.module)
         _flush_output()  # else what the server holds buffered would be written by every child too
         with warnings.catch_warnings():
             # Python 3.12+ warns of any thread at a fork. The server's are OpenBLAS's pools (its
@@ -154,7 +177,7 @@ def serve(sock: socket.socket) -> ForkRequest | None:
         children.add(pid)
         for fd in fds:
             os.close(fd)
-        _send(sock, {"name": request.name, "pid": pid})
+        _send(sock, {"name": request.name, "pid": pid, "forked_at": time.monotonic()})
     return None
 
 
@@ -194,7 +217,8 @@ def run_child(request: ForkRequest, server_pid: int, sock: socket.socket) -> int
 
 
 def _prepare_shared_state() -> None:
-    """Do once before the forks what every child would otherwise do by itself at its start:
+    """Do before the forks what every child would otherwise do by itself at its start (after
+    each new module; what was done already costs nothing again):
 
     - numba's CPU target loads its typing and lowering registries at the first compiled function
       a process loads (the sim's plant, the tracker's MPC);
@@ -208,15 +232,12 @@ def _prepare_shared_state() -> None:
 
 
 def main() -> int:
-    """``python -m fdwev_tools.fork_server MODULE...``: import the modules, then serve."""
+    """``python -m fdwev_tools.fork_server MODULE...``: serve, importing the modules as the
+    requests need them or ahead while none waits."""
     sock = socket.socket(fileno=int(os.environ.pop(SERVER_FD_ENV)))
     server_pid = os.getpid()
-    for module in sys.argv[1:]:
-        # A module that fails to import fails again in its child, into the node's own log.
-        with contextlib.suppress(Exception):
-            importlib.import_module(module)
     _prepare_shared_state()
-    request = serve(sock)
+    request = serve(sock, sys.argv[1:])
     if request is None:
         return 0
     status = run_child(request, server_pid, sock)
@@ -242,6 +263,9 @@ class ForkServer:
             )
         server_end.close()
         self._pids: dict[str, int] = {}
+        #: When the server forked each node (``time.monotonic()``, one clock for the host's
+        #: processes): after it had imported the node modules.
+        self.forked_at: dict[str, float] = {}
         self._exits: dict[int, int] = {}
         self._closed = False
 
@@ -280,6 +304,7 @@ class ForkServer:
                 self._exits[answer["pid"]] = answer["exit"]
             else:
                 self._pids[answer["name"]] = answer["pid"]
+                self.forked_at[answer["name"]] = answer["forked_at"]
             deadline = time.monotonic()  # take what is there, wait no more
 
     def reported(self, name: str) -> bool:

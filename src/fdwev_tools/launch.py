@@ -112,6 +112,13 @@ GRAPH: tuple[NodeSpec, ...] = (
     NodeSpec(contract.CHASSIS_NODE, "fdwev_control.chassis_node", "ChassisNode"),
     NodeSpec(contract.SIM_NODE, "fdwev_sim.sim_node", "SimNode"),
 )
+#: With one process per node, the order in which the fork server imports the node modules and
+#: forks the processes (each once its module is imported; fdwev_tools.fork_server): the sim first,
+#: whose module brings numba, so its registries are set up once for the tracker's MPC too; then
+#: the nodes that take longest to get ready (the tracker builds its controllers, the planner
+#: plans); the lightest last.
+FORK_ORDER = (contract.SIM_NODE, contract.TRACKER_NODE, contract.PLANNER_NODE, contract.RECORDER_NODE,
+              contract.CHASSIS_NODE, contract.PREVIEW_NODE)
 
 
 #: Parameters the launcher sets from its own options: ``--set`` leaves them to the option.
@@ -313,6 +320,14 @@ class Supervisor:
             os.close(gate)
         self.children.append((spec.name, proc))
 
+    def forked_at(self) -> dict[str, float]:
+        """When the fork server forked each node process so far (``time.monotonic()``), by name;
+        a fork follows the server's imports of the node modules."""
+        if self._server is None:
+            return {}
+        self._server.read(0.0)
+        return dict(self._server.forked_at)
+
     def log_path(self, name: str) -> Path:
         """The log of node process ``name``, or of the fork server (FORK_SERVER_NAME)."""
         return self.log_dir / (FORK_SERVER_LOG if name == FORK_SERVER_NAME else f"{name}.log")
@@ -481,6 +496,9 @@ class GraphRun:
 
         from fdwev_node.runtime import make_executor
 
+        #: Where the start-up's wall time went: (what was done, ``time.monotonic()`` when it was
+        #: done), in order; the first step follows the last (``scripts/bench_startup`` prints them).
+        self.start_up: list[tuple[str, float]] = []
         scen = load_scenario(scenario)  # fail early, naming the file and field
         self.namespace = resolve_namespace(namespace)
         ros_arguments = namespace_arguments(self.namespace)
@@ -499,9 +517,10 @@ class GraphRun:
         self.single_process = single_process
         self.timeout_s = wall_timeout_s if wall_timeout_s is not None else max(120.0, 4.0 * scen.time_limit_s)
         specs = [spec for spec in GRAPH if record or spec.name != "recorder"]
+        forked = sorted(specs, key=lambda spec: FORK_ORDER.index(spec.name))
         self.log_dir = out_dir / f"{self.name}.logs"
         use_start_up_profile()  # before this process's participant and its children (dds_discovery)
-        self.supervisor = Supervisor(self.log_dir, [spec.module for spec in specs], ros_arguments)
+        self.supervisor = Supervisor(self.log_dir, [spec.module for spec in forked], ros_arguments)
         self._nodes: list[Any] = []
         self.context = None
         #: Whether this run made the logs folder (a refusal removes only its own).
@@ -516,19 +535,24 @@ class GraphRun:
                 self._made_log_dir = not self.log_dir.exists()
                 self.log_dir.mkdir(exist_ok=True)
                 self.supervisor.start_server()
+            self._mark("scenario loaded, fork server started" if not single_process else "scenario loaded")
             if declaration_checks is not None:
                 declaration_checks()
+                self._mark("argument checks")
             self._wrote_params = not self.params_path.exists()
             params = write_run_params(
                 params_file, self.params_path, str(scenario_path(scenario)), controller, speed_kmh,
                 realtime, self.bag_path, parameter_overrides, self.namespace, self.run_id,
             )
+            self._mark("parameters file written")
             if not single_process:
-                for spec in specs:
+                for spec in forked:
                     self.supervisor.start(spec, self.params_path)
+                self._mark("node processes asked of the fork server (it imports the node modules meanwhile)")
             for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
                 load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
             check_steering_mode(params)
+            self._mark("vehicle files and steering mode checked")
             self.context = _init_rclpy(self.params_path, ros_arguments, domain_id)
             self.domain_id = self.context.get_domain_id()
             self.executor = make_executor(self.context)
@@ -542,22 +566,32 @@ class GraphRun:
             self.node.create_timer(self._poll_period_s, self._on_poll_tick,
                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
             self._next_graph_check = 0.0
+            self._mark("ROS context, executor and the launcher's node")
             if (foreign := self._foreign_graph()) is not None:
                 raise ForeignGraphError(self._foreign_message(foreign))
+            self._mark("looked for another graph in the domain")
         except BaseException:
             self._refuse_start()
             raise
         self.started = time.monotonic()
         self.supervisor.open_gates(self.domain_id)
+        if not single_process:
+            self._mark("start gates opened")
         for spec in specs:
             if single_process:
                 if quiet:
                     import rclpy.logging
 
                     rclpy.logging.set_logger_level(spec.name, rclpy.logging.LoggingSeverity.WARN)
-                node = _load_node_class(spec)(context=self.context)
+                node_class = _load_node_class(spec)
+                self._mark(f"{spec.name}: import {spec.module}")
+                node = node_class(context=self.context)
+                self._mark(f"{spec.name}: node constructed")
                 self._nodes.append(node)
                 self.executor.add_node(node)
+
+    def _mark(self, done: str) -> None:
+        self.start_up.append((done, time.monotonic()))
 
     def _refuse_start(self) -> None:
         """Before the start: end the gated node processes (none joined the graph), remove the logs
