@@ -9,7 +9,7 @@ import re
 import pytest
 
 from fdwev_tools.bench import startup
-from fdwev_tools.launch import GRAPH
+from fdwev_tools.launch import FORK_ORDER, GRAPH
 
 pytestmark = pytest.mark.ros
 
@@ -33,8 +33,9 @@ def test_the_first_step_is_shown_event_by_event_for_both_graphs_beside_the_floor
     # One run: the events' times add up to the first step's.
     assert sum(composed.values()) == pytest.approx(first_step, abs=0.01)
     separate = _table(out, "cc, separate: first step")
-    assert any(event.startswith("fork server: first node process forked (sim)") for event in separate)
-    assert "fork server: last node process forked (preview)" in separate
-    assert all(seconds >= 0.0 for seconds in [*composed.values(), *separate.values()])
+    # The fork server's own timeline: every node forked, in the launcher's fork order.
+    forks = [event.split()[2] for event in separate if event.startswith("fork server: ")]
+    assert forks == list(FORK_ORDER), separate
+    assert "start gates opened" in separate
     floor = re.search(r"imports ([\d.]+) .* numba's first kernel ([\d.]+) .*: ([\d.]+) \(", out)
     assert floor is not None and float(floor[1]) > 0.0 and float(floor[2]) > 0.0, out

@@ -247,5 +247,22 @@ def test_a_node_process_is_forked_once_its_own_module_is_imported_not_after_ever
         fork_server.kill()
 
 
+def test_a_server_that_no_request_waits_for_imports_its_modules_ahead(tmp_path: Path) -> None:
+    path = _probe_path(tmp_path)
+    (tmp_path / "marking_probe.py").write_text(
+        f"import pathlib\npathlib.Path({str(tmp_path / 'imported')!r}).write_text('')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": path}
+    fork_server = ForkServer(["marking_probe"], str(tmp_path / "server.log"), env)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not (tmp_path / "imported").exists():  # no request sent: imported ahead
+            assert time.monotonic() < deadline, "the idle server did not import its module ahead"
+            time.sleep(0.05)
+        assert fork_server.forked_at == {}
+    finally:
+        fork_server.kill()
+
+
 def test_the_fork_order_names_every_node_of_the_graph_once() -> None:
     assert sorted(FORK_ORDER) == sorted(spec.name for spec in GRAPH)

@@ -3,18 +3,20 @@
 A graph of one process per node used to start six Pythons, and each imported rclpy, numpy, the
 message packages and its own cores (NumPy, SciPy, numba, OSQP) by itself: about half of the CPU
 time before the first step, on a machine that has two cores. The launcher
-(:class:`fdwev_tools.launch.Supervisor`) now starts this server at once; it imports every node
-module of the run, then forks one child per node. A child is a process of its own, as before: its
+(:class:`fdwev_tools.launch.Supervisor`) now starts this server at once; it imports the run's node
+modules once and forks one child per node from them. A child is a process of its own, as before: its
 own session and process group, its own log file, its own ROS context and DDS participant, its own
 start gate; it runs its module's ``main`` with the command line a ``python -m MODULE`` process
 would have had. Only the imports are shared (copy-on-write pages), and nothing is created before
 the fork that a child could share with another: no thread, no ROS context.
 
-A node process is forked as soon as its own module is imported: it makes its ROS context and
-node while the server imports the next module (the launcher asks for them in the order of
+A node process is forked as soon as its own module is imported (with the modules imported
+before it), not after every module: once its start gate is open it makes its ROS context and
+node while the server imports the next module (the launcher asks for the nodes in the order of
 ``fdwev_tools.launch.FORK_ORDER``), so on a machine of several cores the first step no longer
 waits for every import and then for every node. While no request waits, the server imports the
-modules it was started with ahead.
+modules it was started with ahead. SIGCHLD is held back during an import (a child that ends
+then is reported after it), so no system call of an import is interrupted.
 
 The server is the children's parent, so it reaps them and reports each one's exit status to the
 launcher, which sees them through :class:`ForkedProcess`, the part of ``subprocess.Popen`` that it
@@ -120,9 +122,13 @@ def _import_for_forks(module: str) -> None:
     """Import ``module`` here, so that the children forked from now on share it; a module that
     fails to import fails again in its child, into the node's own log."""
     if module not in sys.modules:
-        with contextlib.suppress(Exception):
-            importlib.import_module(module)
-        _prepare_shared_state()
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGCHLD})
+        try:
+            with contextlib.suppress(Exception):
+                importlib.import_module(module)
+            _prepare_shared_state()
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
 
 
 def serve(sock: socket.socket, ahead: Sequence[str] = ()) -> ForkRequest | None:
@@ -254,6 +260,8 @@ class ForkServer:
     def __init__(self, modules: list[str], log_path: str, env: dict[str, str],
                  preexec_fn: Callable[[], None] | None = None) -> None:
         self._sock, server_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        #: When the server was started (``time.monotonic()``).
+        self.started_at = time.monotonic()
         with open(log_path, "wb") as log:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", __name__, *modules], stdout=log, stderr=subprocess.STDOUT,
@@ -264,7 +272,7 @@ class ForkServer:
         server_end.close()
         self._pids: dict[str, int] = {}
         #: When the server forked each node (``time.monotonic()``, one clock for the host's
-        #: processes): after it had imported the node modules.
+        #: processes): once it had imported that node's module.
         self.forked_at: dict[str, float] = {}
         self._exits: dict[int, int] = {}
         self._closed = False

@@ -114,10 +114,10 @@ GRAPH: tuple[NodeSpec, ...] = (
 )
 #: With one process per node, the order in which the fork server imports the node modules and
 #: forks the processes (each once its module is imported; fdwev_tools.fork_server): the sim first,
-#: whose module brings numba, so its registries are set up once for the tracker's MPC too; then
-#: the nodes that take longest to get ready (the tracker builds its controllers, the planner
-#: plans); the lightest last.
-FORK_ORDER = (contract.SIM_NODE, contract.TRACKER_NODE, contract.PLANNER_NODE, contract.RECORDER_NODE,
+#: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
+#: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
+#: which takes longest to get ready (it imports and builds its controllers); the lightest last.
+FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.RECORDER_NODE,
               contract.CHASSIS_NODE, contract.PREVIEW_NODE)
 
 
@@ -299,7 +299,8 @@ class Supervisor:
         self._opened = False
 
     def start_server(self) -> None:
-        """Start the fork server (it imports the node modules at once), if it is not running."""
+        """Start the fork server (it imports the node modules as it forks their processes, or
+        ahead while it waits), if it is not running."""
         if self._server is None:
             self._server = ForkServer(
                 self.modules, str(self.log_path(FORK_SERVER_NAME)), dict(os.environ),
@@ -320,13 +321,14 @@ class Supervisor:
             os.close(gate)
         self.children.append((spec.name, proc))
 
-    def forked_at(self) -> dict[str, float]:
-        """When the fork server forked each node process so far (``time.monotonic()``), by name;
-        a fork follows the server's imports of the node modules."""
+    def fork_times(self) -> tuple[float | None, dict[str, float]]:
+        """When the fork server was started and when it forked each node process so far
+        (``time.monotonic()``; None and nothing without a server); a fork follows the server's
+        import of that node's module (and of those before it)."""
         if self._server is None:
-            return {}
+            return None, {}
         self._server.read(0.0)
-        return dict(self._server.forked_at)
+        return self._server.started_at, dict(self._server.forked_at)
 
     def log_path(self, name: str) -> Path:
         """The log of node process ``name``, or of the fork server (FORK_SERVER_NAME)."""
@@ -548,7 +550,8 @@ class GraphRun:
             if not single_process:
                 for spec in forked:
                     self.supervisor.start(spec, self.params_path)
-                self._mark("node processes asked of the fork server (it imports the node modules meanwhile)")
+                self._mark("node processes asked of the fork server (it forks each once its module is "
+                           "imported)")
             for vehicle_file in {p["ros__parameters"].get("vehicle_file") or None for p in params.values()}:
                 load_vehicle_params(vehicle_file)  # every node's vehicle file, checked before the start
             check_steering_mode(params)

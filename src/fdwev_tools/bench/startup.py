@@ -8,12 +8,14 @@ Run: ``scripts/bench_startup [--controllers cc mpc] [--graphs composed separate]
    included) and stops at the first answered step (the sim's run status leaves ``waiting``, as
    ``scripts/bench_graph`` times it). The events come from ``GraphRun.start_up``: the launcher's
    checks, its ROS context, and, composed, each node's import and construction in the order the
-   graph builds them. With one process per node, the launcher's fork server imports the node
-   modules while the launcher checks, then forks the node processes
-   (``Supervisor.forked_at``), which make their ROS contexts and nodes once the start gates
-   open; both timelines are merged in time order. Before them: Python's own start (the
-   interpreter, site and the ROS wheels' bootstrap) and the launcher's import. Each event is
-   shown with the wall time since the one before it.
+   graph builds them, each shown with the wall time since the one before it. Before them:
+   Python's own start (the interpreter, site and the ROS wheels' bootstrap) and the launcher's
+   import. With one process per node, the launcher's fork server has a timeline of its own: it
+   imports the node modules while the launcher checks and forks each node process once its
+   module is imported (``Supervisor.fork_times``), each fork shown with the time since the one
+   before it (the first: since the server was started); the node processes make their ROS
+   contexts and nodes once the start gates open. The last row: from the later of the two
+   timelines' last events to the first answered step.
 2. **The floor.** A fresh process that imports the launcher and the graph's node modules, then
    calls one compiled kernel of the sim (numba loads it from its cache on disk; its first call
    in a process also sets up numba's own registries), and constructs nothing: what a process of
@@ -55,15 +57,13 @@ try:
     while (result := run.poll()) is None and run.watcher.state == "waiting":
         pass
     first_step = time.monotonic() if result is None else None
-    forks = sorted((at, name) for name, at in run.supervisor.forked_at().items())
+    server_started, forked_at = run.supervisor.fork_times()
 finally:
     run.stop()
 marks += run.start_up
-if forks:
-    marks += [("fork server: first node process forked (" + forks[0][1] + "), its module imported",
-               forks[0][0]),
-              ("fork server: last node process forked (" + forks[-1][1] + ")", forks[-1][0])]
-print(json.dumps({"marks": marks, "first_step": first_step,
+forks = sorted((at, name) for name, at in forked_at.items())
+print(json.dumps({"marks": marks, "server_started": server_started, "forks": forks,
+                  "first_step": first_step,
                   "failure": None if result is None else f"{result.state}: {result.message}"}))
 """
 
@@ -90,8 +90,8 @@ print(json.dumps({"script_started": started, "imports_s": imported - started,
 #: The last event, by ``single_process``.
 FIRST_STEP_LABEL = {
     True: "first step answered (after the last node: discovery, the first step itself)",
-    False: "first step answered (after the last fork: each process's ROS context and node, "
-           "discovery, the first step)",
+    False: "first step answered (after the later of the launcher's last event and the last fork: "
+           "each process's ROS context and node, discovery, the first step)",
 }
 
 
@@ -118,14 +118,24 @@ def start_up_events(scenario: str, controller: str, speed_kmh: float, out: Path,
         return f"the run's process failed: {error}"
     if figures["first_step"] is None:
         return f"no first step: {figures['failure']}"
-    # The launcher's events and, with one process per node, the fork server's, in time order.
-    marks = sorted(((label, float(at)) for label, at in figures["marks"]), key=lambda mark: mark[1])
-    marks.append((FIRST_STEP_LABEL[single_process], figures["first_step"]))
-    events, previous = [], spawned
+    events: list[tuple[str, float]] = []
+    last = _timeline(events, [(label, float(at)) for label, at in figures["marks"]], spawned)
+    if figures["forks"]:
+        forks = [(f"fork server: {name} forked (its module imported)", float(at))
+                 for at, name in figures["forks"]]
+        last = max(last, _timeline(events, forks, float(figures["server_started"])))
+    events.append((FIRST_STEP_LABEL[single_process], figures["first_step"] - last))
+    return events, figures["first_step"] - spawned
+
+
+def _timeline(events: list[tuple[str, float]], marks: list[tuple[str, float]], start: float) -> float:
+    """Append each of ``marks`` (event, when) to ``events`` with the time since the one before
+    (the first: since ``start``); the time of the last."""
+    previous = start
     for label, at in marks:
         events.append((label, at - previous))
         previous = at
-    return events, figures["first_step"] - spawned
+    return previous
 
 
 def floor() -> dict[str, float] | str:
@@ -186,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         median_first = statistics.median(first[(controller, graph)])
         print(f"\n{controller}, {graph}: first step {_spread(first[(controller, graph)])} s from the "
               f"process's start; target <= {target:g} s: {'met' if median_first <= target else 'missed'}")
-        print("| done | s since the one before | share of the first step |")
+        print("| done | s since the one before it on its timeline | share of the first step |")
         print("|---|---|---|")
         for label, values in by_label.items():
             print(f"| {label} | {_spread(values)} | {100 * statistics.median(values) / median_first:.0f} % |")
