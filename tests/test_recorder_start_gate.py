@@ -1,13 +1,17 @@
 """The recorder holds back its subscription to /vehicle/odom (the lockstep sim's start gate) until
-every other listed topic is recorded, or until ``start_gate_wait_s`` has passed; in a namespace,
-relative topic names and the gate are the namespace's; an invalid topic name is refused."""
+every other listed topic is subscribed to and connected to its publishers, or until
+``start_gate_wait_s`` has passed; in a namespace, relative topic names and the gate are the
+namespace's; an invalid topic name is refused."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
+
+from fdwev_tools.recorder_node import RecorderNode
 
 RECORDER = "fdwev_tools.recorder_node"
 OTHER_TOPIC = "/test/other"
@@ -39,7 +43,34 @@ def test_the_gate_opens_after_its_wait_with_a_warning(ros_graph, node_process, t
     odom = node.create_publisher(Odometry, "/vehicle/odom", 10)
     recorder = node_process(RECORDER, _recorder_args(tmp_path / "bag", 1.0))
     ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0, what="gate opened")
-    assert f"without {OTHER_TOPIC}: not published yet" in recorder.output()
+    assert f"without {OTHER_TOPIC}: not published or not connected yet" in recorder.output()
+
+
+def test_the_gate_waits_for_a_subscription_its_publisher_has_not_connected_yet(
+    ros_graph, tmp_path: Path
+) -> None:
+    node = ros_graph.node("gate_publisher")
+    odom = node.create_publisher(Odometry, "/vehicle/odom", 10)
+    node.create_publisher(String, OTHER_TOPIC, 10)
+    overrides = [Parameter("bag_path", value=str(tmp_path / "bag")),
+                 Parameter("topics", value=["/vehicle/odom", OTHER_TOPIC]),
+                 Parameter("record_discovered_topics", value=False),
+                 Parameter("start_gate_wait_s", value=60.0)]
+    recorder = ros_graph.add(RecorderNode(parameter_overrides=overrides, context=ros_graph.context))
+    try:
+        ros_graph.spin_until(lambda: OTHER_TOPIC in recorder._subscribed, timeout_s=30.0,
+                             what="the other topic subscribed")
+        subscription = recorder._subscribed[OTHER_TOPIC]
+        # As when the publisher's process, busy starting, has not connected the subscription yet.
+        connected = subscription.get_publisher_count
+        subscription.get_publisher_count = lambda: 0
+        ros_graph.spin_for(1.5)  # several discovery passes
+        assert odom.get_subscription_count() == 0
+        subscription.get_publisher_count = connected
+        ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0,
+                             what="gate opened")
+    finally:
+        recorder.close_bag()
 
 
 def test_in_a_namespace_relative_topics_and_the_gate_are_the_namespaces(

@@ -116,9 +116,12 @@ GRAPH: tuple[NodeSpec, ...] = (
 #: forks the processes (each once its module is imported; fdwev_tools.fork_server): the sim first,
 #: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
 #: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
-#: which takes longest to get ready (it imports and builds its controllers); the lightest last.
-FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.RECORDER_NODE,
-              contract.CHASSIS_NODE, contract.PREVIEW_NODE)
+#: which takes longest to get ready (it imports and builds its controllers); the chassis and the
+#: preview. The recorder last: the processes whose topics it records are then up, and no longer
+#: busy starting, when it subscribes, so they connect its subscriptions soon (it holds back the
+#: start gate until they have: recorder_node).
+FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE,
+              contract.PREVIEW_NODE, contract.RECORDER_NODE)
 
 
 #: Parameters the launcher sets from its own options: ``--set`` leaves them to the option.
