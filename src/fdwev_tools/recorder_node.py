@@ -174,13 +174,14 @@ class RecorderNode(Node):
                 self._subscribe(topic, graph[topic])
 
     def _matched(self, topic: str) -> bool:
-        """Subscribed, and connected to every publisher it was made for: a subscription exists at
-        once, but a publisher's process (busy starting) may connect it later, and what it publishes
-        before then is not recorded."""
+        """Subscribed, and connected to every publisher it was made for that is still there: a
+        subscription exists at once, but a publisher's process (busy starting) may connect it
+        later, and what it publishes before then is not recorded."""
         subscription = self._subscribed.get(topic)
         if subscription is None:
             return False
-        return subscription.get_publisher_count() >= self._publishers_at_subscription[topic]
+        expected = min(self._publishers_at_subscription[topic], self.count_publishers(topic))
+        return subscription.get_publisher_count() >= expected
 
     def _in_namespace(self, topic: str) -> bool:
         """A discovered topic of this recorder's graph: in its namespace (a namespaced graph
