@@ -1,17 +1,13 @@
 """The recorder holds back its subscription to /vehicle/odom (the lockstep sim's start gate) until
-every other listed topic is subscribed to and connected to its publishers, or until
-``start_gate_wait_s`` has passed; in a namespace, relative topic names and the gate are the
-namespace's; an invalid topic name is refused."""
+every other listed topic is recorded, or until ``start_gate_wait_s`` has passed; in a namespace,
+relative topic names and the gate are the namespace's; an invalid topic name is refused."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from nav_msgs.msg import Odometry
-from rclpy.parameter import Parameter
 from std_msgs.msg import String
-
-from fdwev_tools.recorder_node import RecorderNode
 
 RECORDER = "fdwev_tools.recorder_node"
 OTHER_TOPIC = "/test/other"
@@ -43,37 +39,7 @@ def test_the_gate_opens_after_its_wait_with_a_warning(ros_graph, node_process, t
     odom = node.create_publisher(Odometry, "/vehicle/odom", 10)
     recorder = node_process(RECORDER, _recorder_args(tmp_path / "bag", 1.0))
     ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0, what="gate opened")
-    assert f"without {OTHER_TOPIC}: not published or not connected yet" in recorder.output()
-
-
-def _in_process_recorder(ros_graph, bag: Path, topics: list[str]) -> RecorderNode:
-    overrides = [Parameter("bag_path", value=str(bag)), Parameter("topics", value=topics),
-                 Parameter("record_discovered_topics", value=False),
-                 Parameter("start_gate_wait_s", value=60.0)]
-    return ros_graph.add(RecorderNode(parameter_overrides=overrides, context=ros_graph.context))
-
-
-def test_the_gate_waits_for_a_subscription_its_publisher_has_not_connected_yet(
-    ros_graph, tmp_path: Path
-) -> None:
-    node = ros_graph.node("gate_publisher")
-    odom = node.create_publisher(Odometry, "/vehicle/odom", 10)
-    node.create_publisher(String, OTHER_TOPIC, 10)
-    recorder = _in_process_recorder(ros_graph, tmp_path / "bag", ["/vehicle/odom", OTHER_TOPIC])
-    try:
-        ros_graph.spin_until(lambda: OTHER_TOPIC in recorder._subscribed, timeout_s=30.0,
-                             what="the other topic subscribed")
-        subscription = recorder._subscribed[OTHER_TOPIC]
-        # As when the publisher's process, busy starting, has not connected the subscription yet.
-        connected = subscription.get_publisher_count
-        subscription.get_publisher_count = lambda: 0
-        ros_graph.spin_for(1.5)  # several discovery passes
-        assert odom.get_subscription_count() == 0
-        subscription.get_publisher_count = connected
-        ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0,
-                             what="gate opened")
-    finally:
-        recorder.close_bag()
+    assert f"without {OTHER_TOPIC}: not published yet" in recorder.output()
 
 
 def test_in_a_namespace_relative_topics_and_the_gate_are_the_namespaces(
@@ -105,31 +71,3 @@ def test_an_invalid_topic_name_is_refused_in_one_line(node_process, tmp_path: Pa
     refusal = [line for line in recorder.output().splitlines() if "bad topic" in line]
     assert len(refusal) == 1 and "invalid topic name 'bad topic': Invalid topic name: topic name must not " \
         "contain characters other than alphanumerics" in refusal[0], recorder.output()
-
-
-def test_a_publisher_gone_since_the_subscription_does_not_hold_the_gate(ros_graph, tmp_path: Path) -> None:
-    node = ros_graph.node("gate_publisher")
-    odom = node.create_publisher(Odometry, "/vehicle/odom", 10)
-    staying = node.create_publisher(String, OTHER_TOPIC, 10)
-    leaving_node = ros_graph.node("leaving_publisher")
-    leaving = leaving_node.create_publisher(String, OTHER_TOPIC, 10)
-    third_topic = "/test/third"
-    recorder = _in_process_recorder(ros_graph, tmp_path / "bag", ["/vehicle/odom", OTHER_TOPIC, third_topic])
-    try:
-        ros_graph.spin_until(lambda: OTHER_TOPIC in recorder._subscribed
-                             and recorder._subscribed[OTHER_TOPIC].get_publisher_count() == 2,
-                             timeout_s=30.0, what="the other topic connected to both publishers")
-        ros_graph.nodes.remove(leaving_node)
-        ros_graph.executor.remove_node(leaving_node)
-        leaving_node.destroy_publisher(leaving)
-        leaving_node.destroy_node()
-        ros_graph.spin_until(lambda: staying.get_subscription_count() == 1
-                             and recorder.count_publishers(OTHER_TOPIC) == 1,
-                             timeout_s=30.0, what="the leaving publisher gone")
-        assert odom.get_subscription_count() == 0  # the third topic holds the gate so far
-        node.create_publisher(String, third_topic, 10)
-        # Well within start_gate_wait_s: the publisher that left is not waited for.
-        ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=20.0,
-                             what="gate opened")
-    finally:
-        recorder.close_bag()

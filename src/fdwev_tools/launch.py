@@ -117,9 +117,9 @@ GRAPH: tuple[NodeSpec, ...] = (
 #: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
 #: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
 #: which takes longest to get ready (it imports and builds its controllers); the chassis and the
-#: preview. The recorder last: the processes whose topics it records are then up, and no longer
-#: busy starting, when it subscribes, so they connect its subscriptions soon (it holds back the
-#: start gate until they have: recorder_node).
+#: preview. The recorder last, so that the processes whose topics it records have started before
+#: it subscribes; a heuristic against a publisher's process that, busy starting, connects the
+#: recorder's subscription late (what it publishes before then is not recorded).
 FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE,
               contract.PREVIEW_NODE, contract.RECORDER_NODE)
 

@@ -83,8 +83,7 @@ PARAM_SPECS = (
               0.05, 60.0),
     ParamSpec("start_gate_wait_s", 30.0, "wall time, from the first odometry publisher on, "
               "during which the subscription to it (the lockstep sim's start gate) waits for every "
-              "other listed topic to be subscribed to and connected to its publishers [s]", 0.0, 600.0,
-              read_only=True),
+              "other listed topic to be recorded [s]", 0.0, 600.0, read_only=True),
 )
 
 
@@ -101,18 +100,15 @@ class RecorderNode(Node):
         self._wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in self.params["topics"]))
         self._excluded = {self.resolve_topic_name(t) for t in self.params["exclude_topics"]}
         #: The lockstep sim starts stepping once odometry has all its subscribers. The recorder
-        #: subscribes to it only once every other listed topic is subscribed to and connected to its
-        #: publishers (or after ``start_gate_wait_s``), so that the first step of every lockstep
-        #: topic is recorded: in one discovery pass the sim's other topics or another node's may not
-        #: be visible yet, and a publisher's process may connect a subscription late.
+        #: subscribes to it only after every other listed topic (or after ``start_gate_wait_s``), so
+        #: that the first step of every lockstep topic is recorded: in one discovery pass the sim's
+        #: other topics or another node's may not be visible yet.
         self._gate_topic = self.resolve_topic_name(contract.START_GATE.name)
         self._subscribed: dict[str, Any] = {}
         self._skipped: dict[str, str] = {}
         self._qos_warned: set[str] = set()
         #: Publishers per subscribed topic when they were last compared with its subscription.
         self._publisher_counts: dict[str, int] = {}
-        #: Publishers (of the subscribed type) per topic when it was subscribed to.
-        self._publishers_at_subscription: dict[str, int] = {}
         self._latest_clock_ns = 0
         # The node clock's handle, read once per message: rclpy's Clock.now() builds a Time each call.
         self._clock_handle = self.get_clock().handle
@@ -151,8 +147,8 @@ class RecorderNode(Node):
         if self.params["record_discovered_topics"]:
             candidates += sorted(t for t in graph if t not in self._wanted and self._in_namespace(t))
         candidates.sort(key=lambda t: t == self._gate_topic)  # stable: the gate topic last
-        pending = [t for t in self._wanted if t != self._gate_topic and t not in self._excluded
-                   and t not in self._skipped and not self._matched(t)]
+        pending = [t for t in self._wanted if t != self._gate_topic and t not in self._subscribed
+                   and t not in self._excluded and t not in self._skipped]
         if self._gate_seen_at is None and self._gate_topic in graph:
             # The wait counts from the sim's appearance: other nodes may take long to come up (a
             # cold numba compile of a fresh clone) before the recorder's own start matters.
@@ -167,21 +163,11 @@ class RecorderNode(Node):
                     self.get_logger().warning(
                         f"subscribing to {topic} (the sim's start gate) after "
                         f"{self.params['start_gate_wait_s']:g} s without {', '.join(pending)}: not "
-                        "published or not connected yet, their first messages may be missing")
+                        "published yet, their first messages may be missing")
             if topic in self._subscribed:
                 self._check_late_publishers(topic)
             elif topic not in self._excluded and topic not in self._skipped:
                 self._subscribe(topic, graph[topic])
-
-    def _matched(self, topic: str) -> bool:
-        """Subscribed, and connected to every publisher it was made for that is still there: a
-        subscription exists at once, but a publisher's process (busy starting) may connect it
-        later, and what it publishes before then is not recorded."""
-        subscription = self._subscribed.get(topic)
-        if subscription is None:
-            return False
-        expected = min(self._publishers_at_subscription[topic], self.count_publishers(topic))
-        return subscription.get_publisher_count() >= expected
 
     def _in_namespace(self, topic: str) -> bool:
         """A discovered topic of this recorder's graph: in its namespace (a namespaced graph
@@ -239,7 +225,6 @@ class RecorderNode(Node):
                 self._write(conn, data, self._log_time_ns())
         self._subscribed[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self._publisher_counts[topic] = len(publishers)
-        self._publishers_at_subscription[topic] = len(publishers)
         self.get_logger().info(
             f"recording {topic} [{msgtype}] ({qos.reliability.name.lower()}, "
             f"{qos.durability.name.lower()})"
