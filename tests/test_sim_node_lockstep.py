@@ -19,8 +19,9 @@ from sensor_msgs.msg import Imu
 
 from fdwev_common.graph_contract import SIM_RUN_STATUS
 from fdwev_msgs_py.conversions import stamp_to_ns, wheel_command_to_msg
+from fdwev_node.reader_gate import START_MATCH_GRACE_S
 from fdwev_node.topics import STREAM_QOS as QOS
-from fdwev_sim.sim_node import START_MATCH_GRACE_S, START_WAIT_REPORT_S
+from fdwev_sim.sim_node import START_WAIT_REPORT_S
 from ros_harness import NodeProcess, RosGraph
 
 

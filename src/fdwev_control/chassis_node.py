@@ -79,6 +79,7 @@ from fdwev_node.parameters import (
     loop_model_from,
     loop_model_specs,
 )
+from fdwev_node.reader_gate import START_READER_SPECS, subscribe_once_read
 from fdwev_node.runtime import run_node
 
 NODE_NAME = contract.CHASSIS_NODE
@@ -93,7 +94,7 @@ _WHEEL_COMMAND = CdrTemplate(wheel_command_to_msg(np.zeros(4), np.zeros(4), ns_t
 
 def parameter_specs() -> list[ParamSpec]:
     """The node's parameters: the loop model's sources and overrides, the ChassisConfig tunables."""
-    return loop_model_specs() + config_specs(ChassisConfig)
+    return [*loop_model_specs(), *config_specs(ChassisConfig), *START_READER_SPECS]
 
 
 def config_from(values: dict[str, Any], model: LoopModel) -> ChassisConfig:
@@ -113,7 +114,8 @@ class ChassisNode(Node):
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         # Raw: the per-step inputs are decoded here (fdwev_node.cdr), not converted by rclpy.
         topics.subscription(self, contract.STEERING_CMD, self._on_steering, raw=True)
-        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
+        subscribe_once_read(self, NODE_NAME, lambda: topics.subscription(
+            self, contract.ODOM, self._on_odometry, raw=True))
         topics.subscription(self, contract.WHEEL_STATES, self._on_wheel_states, raw=True)
 
         #: Samples: (ChassisCommand, refusal) of a steering command, OdometrySample, WheelStates.

@@ -38,13 +38,15 @@ from fdwev_node.cdr import CdrTemplates
 from fdwev_node.diagnostics import InputFaultReporter
 from fdwev_node.odometry import OdometrySample, decode_odometry, planar_odometry
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
+from fdwev_node.reader_gate import START_READER_SPECS, subscribe_once_read
 from fdwev_node.runtime import run_node
 
 NODE_NAME = contract.PREVIEW_NODE
 
 
 def parameter_specs() -> list[ParamSpec]:
-    return config_specs(preview.PreviewConfig) + config_specs(fuzzy_preview.FuzzyPreviewConfig, "fuzzy")
+    return [*config_specs(preview.PreviewConfig), *config_specs(fuzzy_preview.FuzzyPreviewConfig, "fuzzy"),
+            *START_READER_SPECS]
 
 
 def computer_from(values: dict[str, Any]) -> PreviewComputer:
@@ -77,7 +79,8 @@ class PreviewNode(Node):
         self._preview_pub = topics.publisher(self, contract.PREVIEW)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
-        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
+        subscribe_once_read(self, NODE_NAME, lambda: topics.subscription(
+            self, contract.ODOM, self._on_odometry, raw=True))
         self._path: ReferencePath | None = None
         self._path_error = "no trajectory received yet"
         self._frame_id = "map"

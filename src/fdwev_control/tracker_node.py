@@ -117,6 +117,7 @@ from fdwev_node.parameters import (
     loop_model_from,
     loop_model_specs,
 )
+from fdwev_node.reader_gate import START_READER_SPECS, subscribe_once_read
 from fdwev_node.runtime import run_node
 
 NODE_NAME = contract.TRACKER_NODE
@@ -192,6 +193,7 @@ def parameter_specs(registry: dict[str, ControllerPlugin] | None = None) -> list
     registry = BUILTIN_CONTROLLERS if registry is None else registry
     specs = [
         *loop_model_specs(),
+        *START_READER_SPECS,
         ParamSpec("controller", "cc", "path-tracking controller", choices=tuple(registry)),
         ParamSpec(
             "prime_other_controllers",
@@ -279,9 +281,10 @@ class TrackerNode(Node):
         self._status_pub = topics.publisher(self, contract.CONTROL_STATUS)
         self._diag_pub = topics.publisher(self, contract.DIAGNOSTICS)
         topics.subscription(self, contract.TRAJECTORY, self._on_trajectory)
-        topics.subscription(self, contract.ODOM, self._on_odometry, raw=True)
         topics.subscription(self, contract.PREVIEW, self._on_preview, raw=True)  # decoded here
         topics.subscription(self, contract.STEERING_MODE, self._on_steering_mode)
+        subscribe_once_read(self, NODE_NAME, lambda: topics.subscription(
+            self, contract.ODOM, self._on_odometry, raw=True))
         self._controller = build_controller(
             self._registry, self._controller_name, self._model, self._params.values
         )

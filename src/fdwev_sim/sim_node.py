@@ -34,7 +34,9 @@ Modes (``mode`` parameter):
   reader that is still unmatched after ``START_MATCH_GRACE_S`` is left out of the wait). The
   node ``start_status_reader`` (the launcher's run watcher) is waited for the same way on
   ``/diagnostics``, so whoever judges the run sees its statuses from the first step on when
-  discovery matches it late (within the same grace). While a gate waits, the sim warns every
+  discovery matches it late (within the same grace), and the node ``start_reader`` (the
+  recorder, when the launcher records) on every stream topic the sim publishes, for at most
+  ``start_reader_wait_s`` (:mod:`fdwev_node.reader_gate`). While a gate waits, the sim warns every
   ``START_WAIT_REPORT_S`` naming the nodes it still misses.
 * ``realtime``: one control period per period of wall clock, with the newest valid command;
   a command older than ``command_timeout_s`` counts as a timeout on every step it is held.
@@ -62,7 +64,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import time
 from typing import Any
 
@@ -86,6 +87,7 @@ from fdwev_node import topics
 from fdwev_node.cdr import CdrDecoder, CdrTemplate, decode_or_report
 from fdwev_node.odometry import quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
+from fdwev_node.reader_gate import START_READER_SPECS, ReaderGate, is_node_name, stream_publishers
 from fdwev_node.runtime import run_node
 from fdwev_sim.plant import PlantConfig
 from fdwev_sim.plant_interface import N_WHEELS, PlantPlugin, VehicleSample
@@ -102,7 +104,6 @@ LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
 #: Wall time after which a listed reader of a start gate's topic that is still unmatched (an
 #: outside one with an incompatible QoS) no longer holds the start back, once every named node
 #: is in [s].
-START_MATCH_GRACE_S = 2.0
 #: While the start gates wait, the sim names what it misses this often (wall time) [s].
 START_WAIT_REPORT_S = 10.0
 
@@ -143,6 +144,7 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
         ParamSpec("start_status_reader", "", "start stepping once this node (in the sim's "
                   "namespace; the launcher's run watcher) also reads /diagnostics ('': none)",
                   read_only=True, check=_start_status_reader_problem),
+        *START_READER_SPECS,
         ParamSpec(contract.RUN_ID_KEY, "", "this run's identifier, reported in the /diagnostics run "
                   "status (the launcher gives each run a unique one: its watcher reads no other "
                   "graph's statuses)", read_only=True),
@@ -160,19 +162,14 @@ def parameter_specs(registry: dict[str, PlantPlugin] | None = None) -> list[Para
     return specs
 
 
-def _is_node_name(name: Any) -> bool:
-    """A ROS node name without a namespace (letters, digits, underscores; not a digit first)."""
-    return isinstance(name, str) and bool(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name))
-
-
 def _start_nodes_problem(value: Any) -> str | None:
-    if not value or not all(_is_node_name(n) for n in value):
+    if not value or not all(is_node_name(n) for n in value):
         return f"start_nodes needs at least one node name without a namespace, got {value!r}"
     return None
 
 
 def _start_status_reader_problem(value: Any) -> str | None:
-    if value and not _is_node_name(value):
+    if value and not is_node_name(value):
         return f"start_status_reader needs a node name without a namespace ('' for none), got {value!r}"
     return None
 
@@ -273,13 +270,15 @@ class SimNode(Node):
         ]))
 
         self._started = False
-        self._start_wait_reported_at = time.monotonic()
-        self._start_gates: dict[str, tuple[Any, tuple[str, ...]]] = {
-            "start_nodes": (self._odom_pub, tuple(p["start_nodes"])),
-            "start_status_reader": (self._diag_pub, tuple(filter(None, [p["start_status_reader"]]))),
+        self._start_wait_reported_at = self._started_waiting_at = time.monotonic()
+        self._start_gates = {
+            "start_nodes": ReaderGate(self, [self._odom_pub], p["start_nodes"]),
+            "start_status_reader": ReaderGate(self, [self._diag_pub], [p["start_status_reader"]]
+                                              if p["start_status_reader"] else []),
+            "start_reader": ReaderGate(self, stream_publishers(self, NODE_NAME), [p["start_reader"]]
+                                       if p["start_reader"] else []),
         }
-        # When each start gate first saw all its named readers (None: not yet).
-        self._start_gates_seen_at: dict[str, float | None] = dict.fromkeys(self._start_gates)
+        self._start_reader_given_up = False
         self._got_first_command = False
         self._step_wall = 0.0  # when the current step was first published
         self._publish_wall = 0.0  # when it was last (re-)published
@@ -312,10 +311,7 @@ class SimNode(Node):
         return self._runner.step_index
 
     def _start_gate_description(self) -> str:
-        return "; ".join(
-            f"{', '.join(names)} on {publisher.topic_name}"
-            for publisher, names in self._start_gates.values() if names
-        )
+        return "; ".join(filter(None, (gate.description() for gate in self._start_gates.values())))
 
     # -- stepping ---------------------------------------------------------------------------------
     def _on_check_timer(self) -> None:
@@ -359,40 +355,28 @@ class SimNode(Node):
 
     def _start_gate_missing(self) -> str:
         """The named readers that no start gate's topic has yet, e.g. ``tracker on /vehicle/odom``."""
-        missing = []
-        for publisher, names in self._start_gates.values():
-            present = {r.node_name for r in self.get_subscriptions_info_by_topic(publisher.topic_name)
-                       if r.node_namespace == self.get_namespace()}
-            absent = [n for n in names if n not in present]
-            if absent:
-                missing.append(f"{', '.join(absent)} on {publisher.topic_name}")
+        missing = [m for gate in self._start_gates.values() for m in gate.missing()]
         return "; ".join(missing) or "every named reader is there; waiting for discovery to match them"
 
     def _start_nodes_ready(self, now: float) -> bool:
         """Every start gate (``start_nodes`` on odometry, ``start_status_reader`` on
-        /diagnostics) has its named readers, and they are matched (module docstring)."""
-        return all(self._gate_ready(gate, now) for gate in self._start_gates)
-
-    def _gate_ready(self, gate: str, now: float) -> bool:
-        """The gate's named readers subscribe and every listed reader is matched.
-
-        Graph entries and matched readers both: a reader known to discovery may not be matched
-        yet, and would miss the first sample; the matched count alone counts outside readers."""
-        publisher, names = self._start_gates[gate]
-        if not names:
-            return True
-        readers = self.get_subscriptions_info_by_topic(publisher.topic_name)
-        ours = [r for r in readers if r.node_namespace == self.get_namespace() and r.node_name in names]
-        if {r.node_name for r in ours} != set(names):
-            self._start_gates_seen_at[gate] = None
+        /diagnostics, ``start_reader`` on every stream topic of the sim) has its named readers,
+        and they are matched (module docstring); the start reader's only for
+        ``start_reader_wait_s``."""
+        gates = self._start_gates
+        if not all(gates[name].is_open(now) for name in ("start_nodes", "start_status_reader")):
             return False
-        seen_at = self._start_gates_seen_at[gate]
-        if seen_at is None:
-            seen_at = self._start_gates_seen_at[gate] = now
-        matched = publisher.get_subscription_count()
-        if matched >= len(readers):
+        if self._start_reader_given_up or gates["start_reader"].is_open(now):
             return True
-        return now - seen_at > START_MATCH_GRACE_S and matched >= len(ours)
+        wait_s = self._params["start_reader_wait_s"]
+        if now - self._started_waiting_at > wait_s:
+            self._start_reader_given_up = True
+            self.get_logger().warning(
+                f"starting after start_reader_wait_s ({wait_s:g} s) without "
+                f"{'; '.join(gates['start_reader'].missing()) or 'its start reader matched'}: their "
+                "first messages may be missing")
+            return True
+        return False
 
     def _on_wheel_command(self, data: bytes) -> None:
         if not self._started or self._runner.run_state.finished:

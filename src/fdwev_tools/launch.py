@@ -117,9 +117,8 @@ GRAPH: tuple[NodeSpec, ...] = (
 #: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
 #: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
 #: which takes longest to get ready (it imports and builds its controllers); the chassis and the
-#: preview. The recorder last, so that the processes whose topics it records have started before
-#: it subscribes; a heuristic against a publisher's process that, busy starting, connects the
-#: recorder's subscription late (what it publishes before then is not recorded).
+#: preview; the recorder last, when the processes whose topics it records have started (each of
+#: them waits until it reads their topics: fdwev_node.reader_gate).
 FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE,
               contract.PREVIEW_NODE, contract.RECORDER_NODE)
 
@@ -192,6 +191,10 @@ def write_run_params(
     }
     if bag_path is not None:
         overrides["recorder"] = {"bag_path": str(bag_path)}
+        # The nodes that take part in the first step wait for the recorder on every stream topic
+        # they publish, so the bag holds each from the first step (fdwev_node.reader_gate).
+        for node in (contract.SIM_NODE, *start_nodes(record=False)):
+            overrides.setdefault(node, {})["start_reader"] = contract.RECORDER_NODE
     params: dict[str, dict[str, Any]] = {}
     for node in {*base, *overrides, *(parameter_overrides or {})}:
         section = dict((base.get(node) or {}).get("ros__parameters", {}))

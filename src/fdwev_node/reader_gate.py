@@ -1,0 +1,148 @@
+"""Start gates on named readers: a node waits until the nodes it names read its topics.
+
+A reader is known to a publisher's process when discovery there has seen it, and only then does
+the publisher send it anything: a subscription made in another process exists at once on its own
+side, but a publisher's process that is busy (starting, or on a loaded machine) may see it late,
+and what it publishes before then does not reach it. So whether a named node reads a topic is
+asked on the publisher's side, from the publisher's own graph and match counts.
+
+The lockstep sim waits this way for the nodes that must see its first step (``start_nodes`` on
+odometry, the launcher's run watcher on ``/diagnostics``); every node that publishes per step
+waits for its ``start_reader`` (the recorder, when the launcher records) on each stream topic it
+publishes (:func:`stream_publishers`) before it subscribes to odometry (the preview, the tracker,
+the chassis: the sim's first step waits for that subscription) or steps (the sim), so the bag
+holds every topic from the first step (docs/ARCHITECTURE.md, "The graph").
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+
+from fdwev_common import graph_contract as contract
+from fdwev_node.parameters import ParamSpec
+
+#: A named reader that discovery lists but that is still unmatched after this wall time is left
+#: out of the match count (another process's reader with an incompatible QoS never matches).
+START_MATCH_GRACE_S = 2.0
+#: Period of the check of a node that holds its odometry subscription for its start reader [s].
+HOLD_CHECK_PERIOD_S = 0.01
+
+
+def is_node_name(name: Any) -> bool:
+    """A ROS node name without a namespace (letters, digits, underscores; not a digit first)."""
+    return isinstance(name, str) and bool(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name))
+
+
+def _start_reader_problem(value: Any) -> str | None:
+    if value and not is_node_name(value):
+        return f"start_reader needs a node name without a namespace ('' for none), got {value!r}"
+    return None
+
+
+#: The start reader's parameters, the same for every node that publishes per step.
+START_READER_SPECS = (
+    ParamSpec("start_reader", "", "a node (in this node's namespace; the launcher names the recorder "
+              "when it records) that must read every stream topic this node publishes before this "
+              "node takes part in the first step ('': none)", read_only=True,
+              check=_start_reader_problem),
+    ParamSpec("start_reader_wait_s", 30.0, "wall time this node waits for its start_reader before it "
+              "takes part in the first step without it, with a warning", 0.0, 600.0, read_only=True,
+              unit="s"),
+)
+
+
+def stream_publishers(node: Node, node_name: str) -> list[Publisher]:
+    """``node``'s publishers of the contract's stream topics that ``node_name`` publishes."""
+    names = {node.resolve_topic_name(t.name) for t in contract.TOPICS
+             if t.qos is contract.QosClass.STREAM and node_name in t.publishers}
+    return [p for p in node.publishers if p.topic_name in names]
+
+
+class ReaderGate:
+    """Open once every named node (in ``node``'s namespace) subscribes to the topic of every one
+    of ``publishers`` and the publisher is matched with it.
+
+    Graph entries and match counts both: a reader known to discovery may not be matched yet,
+    and would miss the first sample; the match count alone counts outside readers too. A named
+    reader still unmatched ``START_MATCH_GRACE_S`` after all are listed is left out of the count.
+    """
+
+    def __init__(self, node: Node, publishers: Sequence[Publisher], names: Sequence[str]) -> None:
+        self._node = node
+        self.publishers = tuple(publishers)
+        self.names = tuple(names)
+        self._listed_at: float | None = None
+
+    def is_open(self, now: float) -> bool:
+        if not self.names:
+            return True
+        namespace = self._node.get_namespace()
+        counts = []
+        for publisher in self.publishers:
+            readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
+            ours = [r for r in readers if r.node_namespace == namespace and r.node_name in self.names]
+            if {r.node_name for r in ours} != set(self.names):
+                self._listed_at = None
+                return False
+            counts.append((publisher.get_subscription_count(), len(readers), len(ours)))
+        if self._listed_at is None:
+            self._listed_at = now
+        if all(matched >= listed for matched, listed, _ in counts):
+            return True
+        return now - self._listed_at > START_MATCH_GRACE_S and all(
+            matched >= ours for matched, _, ours in counts)
+
+    def missing(self) -> list[str]:
+        """The named readers each topic has not yet, e.g. ``['tracker on /vehicle/odom']``."""
+        missing = []
+        for publisher in self.publishers:
+            present = {r.node_name for r in self._node.get_subscriptions_info_by_topic(publisher.topic_name)
+                       if r.node_namespace == self._node.get_namespace()}
+            absent = [n for n in self.names if n not in present]
+            if absent:
+                missing.append(f"{', '.join(absent)} on {publisher.topic_name}")
+        return missing
+
+    def description(self) -> str:
+        topics = ", ".join(p.topic_name for p in self.publishers)
+        return f"{', '.join(self.names)} on {topics}" if self.names else ""
+
+
+def subscribe_once_read(node: Node, node_name: str, subscribe: Callable[[], Any]) -> None:
+    """Call ``subscribe`` (the node's odometry subscription) once the node's ``start_reader``
+    reads every stream topic it publishes (:class:`ReaderGate`), or after ``start_reader_wait_s``
+    with a warning naming what is missing; at once without a start reader. The node's
+    :class:`~fdwev_node.parameters.ParameterSet` has declared :data:`START_READER_SPECS`."""
+    reader = node.get_parameter("start_reader").value
+    if not reader:
+        subscribe()
+        return
+    gate = ReaderGate(node, stream_publishers(node, node_name), [reader])
+    wait_s = node.get_parameter("start_reader_wait_s").value
+    since = time.monotonic()
+    timer: Any = None
+
+    def check() -> None:
+        now = time.monotonic()
+        if gate.is_open(now):
+            pass
+        elif now - since > wait_s:
+            node.get_logger().warning(
+                f"taking part in the first step after start_reader_wait_s ({wait_s:g} s) without "
+                f"{'; '.join(gate.missing()) or gate.description() + ' matched'}: their first "
+                "messages may be missing")
+        else:
+            return
+        node.destroy_timer(timer)
+        subscribe()
+
+    # Wall time: the node's clock may be sim time, which does not run before the first step.
+    timer = node.create_timer(HOLD_CHECK_PERIOD_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    check()

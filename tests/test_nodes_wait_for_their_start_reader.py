@@ -1,0 +1,98 @@
+"""The nodes that take part in the first step wait, on their own side of each connection, for
+their ``start_reader`` (the recorder, when the launcher records) to read every stream topic they
+publish: the chassis, tracker and preview before they subscribe to odometry (which the sim's
+first step waits for), the sim before it steps; each for at most ``start_reader_wait_s``, then
+with a warning; a start reader with a namespace is refused in one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from fdwev_msgs.msg import WheelCommand, WheelStates
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from tf2_msgs.msg import TFMessage
+
+from fdwev_common import graph_contract as contract
+from fdwev_node.topics import STREAM_QOS as QOS
+from fdwev_tools.launch import write_run_params
+
+READER = "bag_reader"
+CHASSIS = "fdwev_control.chassis_node"
+
+
+def _read(node, msg_type, topic: str):
+    return node.create_subscription(msg_type, topic, lambda _m: None, QOS)
+
+
+def test_the_chassis_subscribes_to_odometry_once_its_start_reader_reads_each_of_its_stream_topics(
+    ros_graph, node_process
+) -> None:
+    node = ros_graph.node("fake_sim")
+    odom = node.create_publisher(Odometry, "/vehicle/odom", QOS)
+    chassis = node_process(CHASSIS, ["-p", f"start_reader:={READER}"])
+    ros_graph.spin_until(lambda: node.count_publishers("/chassis/wheel_cmd") == 1, timeout_s=60.0,
+                         what="the chassis up")
+    reader = ros_graph.node(READER)
+    _read(reader, WheelCommand, "/chassis/wheel_cmd")
+    ros_graph.spin_for(1.5)
+    assert odom.get_subscription_count() == 0, chassis.output()  # /diagnostics is not read yet
+    _read(reader, DiagnosticArray, "/diagnostics")
+    ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=30.0,
+                         what="the chassis' odometry subscription")
+    assert "start_reader_wait_s" not in chassis.output()
+
+
+def test_a_node_takes_part_without_an_absent_start_reader_after_its_wait_with_a_warning(
+    ros_graph, node_process
+) -> None:
+    node = ros_graph.node("fake_sim")
+    odom = node.create_publisher(Odometry, "/vehicle/odom", QOS)
+    chassis = node_process(CHASSIS, ["-p", "start_reader:=absent_reader", "-p", "start_reader_wait_s:=1.0"])
+    ros_graph.spin_until(lambda: odom.get_subscription_count() == 1, timeout_s=60.0,
+                         what="the chassis' odometry subscription")
+    ros_graph.spin_until(lambda: "taking part in the first step after start_reader_wait_s (1 s) without "
+                         "absent_reader on /chassis/wheel_cmd" in chassis.output(), timeout_s=30.0,
+                         what="the warning")
+
+
+def test_the_sim_steps_once_its_start_reader_reads_each_of_its_stream_topics(
+    ros_graph, node_process, tmp_path: Path
+) -> None:
+    starter = ros_graph.node("start_node")
+    stamps: list[int] = []
+    starter.create_subscription(Odometry, "/vehicle/odom",
+                                lambda m: stamps.append(m.header.stamp.nanosec), QOS)
+    sim = node_process("fdwev_sim.sim_node",
+                       ["-p", "start_nodes:=[start_node]", "-p", f"start_reader:={READER}"])
+    ros_graph.spin_until(lambda: "waiting for" in sim.output(), timeout_s=60.0, what="the sim up")
+    reader = ros_graph.node(READER)
+    for msg_type, topic in ((Clock, "/clock"), (Odometry, "/vehicle/odom"), (Imu, "/vehicle/imu"),
+                            (WheelStates, "/vehicle/wheel_states"), (DiagnosticArray, "/diagnostics")):
+        _read(reader, msg_type, topic)
+    ros_graph.spin_for(1.5)
+    assert not stamps, sim.output()  # /tf is not read yet
+    _read(reader, TFMessage, "/tf")
+    ros_graph.spin_until(lambda: bool(stamps), timeout_s=30.0, what="the first step")
+
+
+@pytest.mark.parametrize("module", [CHASSIS, "fdwev_sim.sim_node"])
+def test_a_start_reader_with_a_namespace_is_refused_in_one_line(node_process, module: str) -> None:
+    proc = node_process(module, ["-p", "start_reader:=/car1/recorder"])
+    assert proc.process.wait(timeout=60) == 2
+    refusal = [line for line in proc.output().splitlines() if "start_reader needs" in line]
+    assert len(refusal) == 1 and "a node name without a namespace" in refusal[0], proc.output()
+
+
+def test_a_recorded_run_names_the_recorder_as_start_reader_of_every_node_of_the_first_step(
+    tmp_path: Path
+) -> None:
+    base = tmp_path / "base.yaml"
+    base.write_text("{}\n")
+    for bag, expected in ((tmp_path / "bag", contract.RECORDER_NODE), (None, None)):
+        params = write_run_params(base, tmp_path / "run.yaml", "park", "cc", 30.0, False, bag)
+        for node in (contract.SIM_NODE, contract.PREVIEW_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE):
+            assert params.get(node, {}).get("ros__parameters", {}).get("start_reader") == expected
