@@ -24,15 +24,18 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.qos import QoSCompatibility, QoSProfile, qos_check_compatible
 
 from fdwev_common import graph_contract as contract
 from fdwev_node.parameters import ParamSpec
 
-#: A named reader that discovery lists but that is still unmatched after this wall time is left
-#: out of the match count (another process's reader with an incompatible QoS never matches).
+#: The sim's own start gates (``start_nodes``, ``start_status_reader``): a named reader that
+#: discovery lists but that is still unmatched after this wall time is waited for no longer, as
+#: long as the publisher has as many matches as named readers (a reader of another type version
+#: is listed and never matched).
 START_MATCH_GRACE_S = 2.0
 #: Period of the check of a node that holds its odometry subscription for its start reader [s].
-HOLD_CHECK_PERIOD_S = 0.01
+HOLD_CHECK_PERIOD_S = 0.02
 
 
 def is_node_name(name: Any) -> bool:
@@ -67,37 +70,59 @@ def stream_publishers(node: Node, node_name: str) -> list[Publisher]:
 
 class ReaderGate:
     """Open once every named node (in ``node``'s namespace) subscribes to the topic of every one
-    of ``publishers`` and the publisher is matched with it.
+    of ``publishers`` and the publisher is matched with every listed reader it can match.
 
     Graph entries and match counts both: a reader known to discovery may not be matched yet,
-    and would miss the first sample; the match count alone counts outside readers too. A named
-    reader still unmatched ``START_MATCH_GRACE_S`` after all are listed is left out of the count.
+    and would miss the first sample; the match count alone counts other readers too. A reader
+    whose QoS the publisher cannot serve (``qos_check_compatible``) is never matched and not
+    counted; a named one is named in :meth:`incompatible`. With ``grace_s``, a listed reader
+    still unmatched that long after every named one is listed is waited for no longer, as long
+    as the publisher has as many matches as named readers.
     """
 
-    def __init__(self, node: Node, publishers: Sequence[Publisher], names: Sequence[str]) -> None:
+    def __init__(self, node: Node, publishers: Sequence[Publisher], names: Sequence[str],
+                 grace_s: float | None = None) -> None:
         self._node = node
         self.publishers = tuple(publishers)
         self.names = tuple(names)
+        self._grace_s = grace_s
         self._listed_at: float | None = None
+        #: Named readers on a topic whose QoS its publisher cannot serve, e.g. ``recorder on /tf``.
+        self.incompatible: list[str] = []
 
     def is_open(self, now: float) -> bool:
         if not self.names:
             return True
         namespace = self._node.get_namespace()
         counts = []
+        incompatible = []
         for publisher in self.publishers:
             readers = self._node.get_subscriptions_info_by_topic(publisher.topic_name)
             ours = [r for r in readers if r.node_namespace == namespace and r.node_name in self.names]
             if {r.node_name for r in ours} != set(self.names):
                 self._listed_at = None
                 return False
-            counts.append((publisher.get_subscription_count(), len(readers), len(ours)))
+            offered = self._offered_qos(publisher)
+            served = [r for r in readers if _can_serve(offered, r)]
+            incompatible += [f"{r.node_name} on {publisher.topic_name}" for r in ours
+                             if not _can_serve(offered, r)]
+            counts.append((publisher.get_subscription_count(), len(served), len(ours)))
+        self.incompatible = incompatible
         if self._listed_at is None:
             self._listed_at = now
-        if all(matched >= listed for matched, listed, _ in counts):
+        if all(matched >= served for matched, served, _ in counts):
             return True
-        return now - self._listed_at > START_MATCH_GRACE_S and all(
-            matched >= ours for matched, _, ours in counts)
+        return (self._grace_s is not None and now - self._listed_at > self._grace_s
+                and all(matched >= ours for matched, _, ours in counts))
+
+    def _offered_qos(self, publisher: Publisher) -> QoSProfile | None:
+        """The publisher's QoS as discovery reports it (its own profile spells the defaults
+        otherwise: a zero deadline where discovery says infinite, which no check takes as equal)."""
+        for endpoint in self._node.get_publishers_info_by_topic(publisher.topic_name):
+            if (endpoint.node_name == self._node.get_name()
+                    and endpoint.node_namespace == self._node.get_namespace()):
+                return endpoint.qos_profile
+        return None
 
     def missing(self) -> list[str]:
         """The named readers each topic has not yet, e.g. ``['tracker on /vehicle/odom']``."""
@@ -115,24 +140,44 @@ class ReaderGate:
         return f"{', '.join(self.names)} on {topics}" if self.names else ""
 
 
+def _can_serve(offered: QoSProfile | None, reader: Any) -> bool:
+    if offered is None:  # not in the node's own graph yet: no reason to leave the reader out
+        return True
+    compatibility, _reason = qos_check_compatible(offered, reader.qos_profile)
+    return compatibility != QoSCompatibility.ERROR  # pybind11 enum values: equal, not identical
+
+
+def warn_incompatible(node: Node, gate: ReaderGate) -> None:
+    """Warn that the named readers of ``gate.incompatible`` get nothing from this node."""
+    if gate.incompatible:
+        node.get_logger().warning(
+            f"{'; '.join(gate.incompatible)}: a QoS this node's publisher cannot serve; it gets none "
+            "of its messages")
+
+
 def subscribe_once_read(node: Node, node_name: str, subscribe: Callable[[], Any]) -> None:
     """Call ``subscribe`` (the node's odometry subscription) once the node's ``start_reader``
-    reads every stream topic it publishes (:class:`ReaderGate`), or after ``start_reader_wait_s``
-    with a warning naming what is missing; at once without a start reader. The node's
-    :class:`~fdwev_node.parameters.ParameterSet` has declared :data:`START_READER_SPECS`."""
+    reads every stream topic it publishes (:class:`ReaderGate`; the publishers the node has made
+    so far), or after ``start_reader_wait_s`` of checks with a warning naming what is missing; at
+    once without a start reader. The node's :class:`~fdwev_node.parameters.ParameterSet` has
+    declared :data:`START_READER_SPECS`."""
     reader = node.get_parameter("start_reader").value
     if not reader:
         subscribe()
         return
     gate = ReaderGate(node, stream_publishers(node, node_name), [reader])
     wait_s = node.get_parameter("start_reader_wait_s").value
-    since = time.monotonic()
+    # From the first check: a node may take long to construct (the tracker builds its
+    # controllers) before its executor runs the timer.
+    since: float | None = None
     timer: Any = None
 
     def check() -> None:
+        nonlocal since
         now = time.monotonic()
+        since = now if since is None else since
         if gate.is_open(now):
-            pass
+            warn_incompatible(node, gate)
         elif now - since > wait_s:
             node.get_logger().warning(
                 f"taking part in the first step after start_reader_wait_s ({wait_s:g} s) without "
@@ -145,4 +190,3 @@ def subscribe_once_read(node: Node, node_name: str, subscribe: Callable[[], Any]
 
     # Wall time: the node's clock may be sim time, which does not run before the first step.
     timer = node.create_timer(HOLD_CHECK_PERIOD_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    check()

@@ -87,7 +87,14 @@ from fdwev_node import topics
 from fdwev_node.cdr import CdrDecoder, CdrTemplate, decode_or_report
 from fdwev_node.odometry import quaternion_yaw
 from fdwev_node.parameters import ParameterSet, ParamSpec, config_from_values, config_specs
-from fdwev_node.reader_gate import START_READER_SPECS, ReaderGate, is_node_name, stream_publishers
+from fdwev_node.reader_gate import (
+    START_MATCH_GRACE_S,
+    START_READER_SPECS,
+    ReaderGate,
+    is_node_name,
+    stream_publishers,
+    warn_incompatible,
+)
 from fdwev_node.runtime import run_node
 from fdwev_sim.plant import PlantConfig
 from fdwev_sim.plant_interface import N_WHEELS, PlantPlugin, VehicleSample
@@ -101,9 +108,6 @@ _STEERING_ROW = WHEEL_STATE_FIELDS.index("steering_angle_rad")
 MODES = ("lockstep", "realtime")
 #: What a lockstep sim does when a step's WheelCommand is later than ``command_timeout_s``.
 LOCKSTEP_TIMEOUT_ACTIONS = ("wait", "hold")
-#: Wall time after which a listed reader of a start gate's topic that is still unmatched (an
-#: outside one with an incompatible QoS) no longer holds the start back, once every named node
-#: is in [s].
 #: While the start gates wait, the sim names what it misses this often (wall time) [s].
 START_WAIT_REPORT_S = 10.0
 
@@ -270,11 +274,13 @@ class SimNode(Node):
         ]))
 
         self._started = False
-        self._start_wait_reported_at = self._started_waiting_at = time.monotonic()
+        self._start_wait_reported_at = time.monotonic()
+        #: When the start reader's wait began: once the other start gates were open.
+        self._start_reader_waiting_since: float | None = None
         self._start_gates = {
-            "start_nodes": ReaderGate(self, [self._odom_pub], p["start_nodes"]),
+            "start_nodes": ReaderGate(self, [self._odom_pub], p["start_nodes"], START_MATCH_GRACE_S),
             "start_status_reader": ReaderGate(self, [self._diag_pub], [p["start_status_reader"]]
-                                              if p["start_status_reader"] else []),
+                                              if p["start_status_reader"] else [], START_MATCH_GRACE_S),
             "start_reader": ReaderGate(self, stream_publishers(self, NODE_NAME), [p["start_reader"]]
                                        if p["start_reader"] else []),
         }
@@ -317,7 +323,7 @@ class SimNode(Node):
     def _on_check_timer(self) -> None:
         now = time.monotonic()
         if not self._started:
-            if self._start_nodes_ready(now):
+            if self._start_gates_ready(now):
                 self._started = True
                 self._publish_step(now)
             elif now - self._start_wait_reported_at > START_WAIT_REPORT_S:
@@ -358,7 +364,7 @@ class SimNode(Node):
         missing = [m for gate in self._start_gates.values() for m in gate.missing()]
         return "; ".join(missing) or "every named reader is there; waiting for discovery to match them"
 
-    def _start_nodes_ready(self, now: float) -> bool:
+    def _start_gates_ready(self, now: float) -> bool:
         """Every start gate (``start_nodes`` on odometry, ``start_status_reader`` on
         /diagnostics, ``start_reader`` on every stream topic of the sim) has its named readers,
         and they are matched (module docstring); the start reader's only for
@@ -366,10 +372,15 @@ class SimNode(Node):
         gates = self._start_gates
         if not all(gates[name].is_open(now) for name in ("start_nodes", "start_status_reader")):
             return False
-        if self._start_reader_given_up or gates["start_reader"].is_open(now):
+        if self._start_reader_given_up:
+            return True
+        if gates["start_reader"].is_open(now):
+            warn_incompatible(self, gates["start_reader"])
             return True
         wait_s = self._params["start_reader_wait_s"]
-        if now - self._started_waiting_at > wait_s:
+        if self._start_reader_waiting_since is None:
+            self._start_reader_waiting_since = now
+        if now - self._start_reader_waiting_since > wait_s:
             self._start_reader_given_up = True
             self.get_logger().warning(
                 f"starting after start_reader_wait_s ({wait_s:g} s) without "

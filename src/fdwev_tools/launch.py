@@ -117,8 +117,8 @@ GRAPH: tuple[NodeSpec, ...] = (
 #: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
 #: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
 #: which takes longest to get ready (it imports and builds its controllers); the chassis and the
-#: preview; the recorder last, when the processes whose topics it records have started (each of
-#: them waits until it reads their topics: fdwev_node.reader_gate).
+#: preview; the recorder last, when the processes whose topics it records have started (the
+#: nodes of the first step wait until it reads their topics: fdwev_node.reader_gate).
 FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE,
               contract.PREVIEW_NODE, contract.RECORDER_NODE)
 
@@ -148,6 +148,29 @@ def start_nodes(record: bool) -> tuple[str, ...]:
     and the recorder when the run is recorded."""
     nodes = tuple(n for n in contract.START_GATE.subscribers if n != contract.PLANNER_NODE)
     return (*nodes, contract.RECORDER_NODE) if record else nodes
+
+
+#: The nodes that take part in a lockstep step: the sim and the nodes it waits for but the recorder.
+FIRST_STEP_NODES = (contract.SIM_NODE, *start_nodes(record=False))
+#: The recorder's parameters that choose the topics it records.
+RECORDER_TOPIC_CHOICES = ("topics", "exclude_topics", "record_discovered_topics")
+
+
+def recorder_leaves_out(recorder: dict[str, Any], namespace: str) -> list[str]:
+    """The stream topics of :data:`FIRST_STEP_NODES` (resolved in ``namespace``) that a recorder
+    with the parameters ``recorder`` does not record: those its ``exclude_topics`` names, or all
+    not in its ``topics`` when ``record_discovered_topics`` is false."""
+    if not any(key in recorder for key in RECORDER_TOPIC_CHOICES):
+        return []  # the recorder's defaults record every topic of the contract
+    from fdwev_tools.recorder_node import PARAM_SPECS  # its defaults; imported only here
+
+    values = {**{spec.name: spec.default for spec in PARAM_SPECS}, **recorder}
+    wanted = {contract.resolve(t, namespace) for t in values["topics"]}
+    excluded = {contract.resolve(t, namespace) for t in values["exclude_topics"]}
+    published = [contract.resolve(t.name, namespace) for t in contract.TOPICS
+                 if t.qos is contract.QosClass.STREAM and set(t.publishers) & set(FIRST_STEP_NODES)]
+    return [t for t in published
+            if t in excluded or (t not in wanted and not values["record_discovered_topics"])]
 
 
 def write_run_params(
@@ -191,10 +214,16 @@ def write_run_params(
     }
     if bag_path is not None:
         overrides["recorder"] = {"bag_path": str(bag_path)}
-        # The nodes that take part in the first step wait for the recorder on every stream topic
-        # they publish, so the bag holds each from the first step (fdwev_node.reader_gate).
-        for node in (contract.SIM_NODE, *start_nodes(record=False)):
-            overrides.setdefault(node, {})["start_reader"] = contract.RECORDER_NODE
+        recorder = {**(base.get(contract.RECORDER_NODE) or {}).get("ros__parameters", {}),
+                    **(parameter_overrides or {}).get(contract.RECORDER_NODE, {})}
+        if left_out := recorder_leaves_out(recorder, namespace):
+            print(f"fdwev-launch: the recorder's parameters leave out {', '.join(left_out)}: the "
+                  "nodes of the first step do not wait for the recorder", file=sys.stderr)
+        else:
+            # They wait for it on every stream topic they publish, so the bag holds each from the
+            # first step (fdwev_node.reader_gate).
+            for node in FIRST_STEP_NODES:
+                overrides.setdefault(node, {})["start_reader"] = contract.RECORDER_NODE
     params: dict[str, dict[str, Any]] = {}
     for node in {*base, *overrides, *(parameter_overrides or {})}:
         section = dict((base.get(node) or {}).get("ros__parameters", {}))
