@@ -91,15 +91,20 @@ def test_a_node_takes_part_without_an_absent_start_reader_after_its_wait_with_a_
                          what="the warning")
 
 
+def _sim_with_a_start_node(ros_graph, node_process, start_reader: str, more_args: list[str] | None = None):
+    """A sim whose one start node (here) collects the odometry stamps it gets."""
+    stamps: list[int] = []
+    ros_graph.node("start_node").create_subscription(
+        Odometry, "/vehicle/odom", lambda m: stamps.append(m.header.stamp.nanosec), QOS)
+    sim = node_process("fdwev_sim.sim_node", ["-p", "start_nodes:=[start_node]",
+                                              "-p", f"start_reader:={start_reader}", *(more_args or [])])
+    return stamps, sim
+
+
 def test_the_sim_steps_once_its_start_reader_reads_each_of_its_stream_topics(
     ros_graph, node_process
 ) -> None:
-    starter = ros_graph.node("start_node")
-    stamps: list[int] = []
-    starter.create_subscription(Odometry, "/vehicle/odom",
-                                lambda m: stamps.append(m.header.stamp.nanosec), QOS)
-    sim = node_process("fdwev_sim.sim_node",
-                       ["-p", "start_nodes:=[start_node]", "-p", f"start_reader:={READER}"])
+    stamps, sim = _sim_with_a_start_node(ros_graph, node_process, READER)
     ros_graph.spin_until(lambda: "waiting for" in sim.output(), timeout_s=60.0, what="the sim up")
     reader = ros_graph.node(READER)
     for msg_type, topic in ((Clock, "/clock"), (Odometry, "/vehicle/odom"), (Imu, "/vehicle/imu"),
@@ -114,13 +119,8 @@ def test_the_sim_steps_once_its_start_reader_reads_each_of_its_stream_topics(
 def test_the_sim_steps_without_an_absent_start_reader_after_its_wait_with_a_warning(
     ros_graph, node_process
 ) -> None:
-    starter = ros_graph.node("start_node")
-    stamps: list[int] = []
-    starter.create_subscription(Odometry, "/vehicle/odom",
-                                lambda m: stamps.append(m.header.stamp.nanosec), QOS)
-    sim = node_process("fdwev_sim.sim_node", ["-p", "start_nodes:=[start_node]",
-                                              "-p", "start_reader:=absent_reader",
-                                              "-p", "start_reader_wait_s:=1.0"])
+    stamps, sim = _sim_with_a_start_node(ros_graph, node_process, "absent_reader",
+                                         ["-p", "start_reader_wait_s:=1.0"])
     ros_graph.spin_until(lambda: bool(stamps), timeout_s=60.0, what="the first step")
     assert "starting after start_reader_wait_s (1 s) without absent_reader on /clock" in sim.output()
 
