@@ -8,6 +8,7 @@ topic of these nodes, and no start reader (saying why) when its parameters leave
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import pytest
@@ -144,15 +145,19 @@ def test_a_recorded_run_names_the_recorder_as_start_reader_of_every_node_of_the_
             assert params.get(node, {}).get("ros__parameters", {}).get("start_reader") == expected
 
 
-def test_a_recorder_that_leaves_out_a_stream_topic_is_waited_for_by_no_node(tmp_path: Path, capsys) -> None:
-    base = tmp_path / "base.yaml"
-    base.write_text("{}\n")
+def test_a_recorder_that_leaves_out_a_stream_topic_is_waited_for_by_no_node(tmp_path: Path, caplog) -> None:
     assert recorder_leaves_out({"topics": list(RECORDED_TOPICS)}, "/car1") == []
     assert recorder_leaves_out({"topics": ["/vehicle/odom"], "record_discovered_topics": False}, "/") == [
         "/clock", "/diagnostics", "/tf", "/vehicle/imu", "/vehicle/wheel_states", "/control/preview",
         "/control/steering_cmd", "/control/status", "/chassis/wheel_cmd"]
-    params = write_run_params(base, tmp_path / "run.yaml", "park", "cc", 30.0, False, tmp_path / "bag",
-                              {"recorder": {"exclude_topics": ["/rosout", "/tf"]}}, namespace="/car1")
+    # As the recorder resolves them: a graph-wide topic by its name or by its remapped name.
+    for excluded in ("/tf", "tf", "/car1/tf"):
+        assert recorder_leaves_out({"exclude_topics": [excluded]}, "/car1") == ["/car1/tf"]
+    base = tmp_path / "base.yaml"
+    base.write_text("/car1/recorder:\n  ros__parameters:\n    exclude_topics: [/rosout, /tf]\n")
+    with caplog.at_level(logging.WARNING, logger="fdwev_tools.launch"):
+        params = write_run_params(base, tmp_path / "run.yaml", "park", "cc", 30.0, False, tmp_path / "bag",
+                                  namespace="/car1")
     assert all("start_reader" not in section["ros__parameters"] for section in params.values())
-    assert ("fdwev-launch: the recorder's parameters leave out /tf: the nodes of the first step do not "
-            "wait for the recorder") in capsys.readouterr().err
+    assert ("the recorder's parameters leave out /car1/tf: the nodes of the first step do not wait for "
+            "the recorder") in caplog.text

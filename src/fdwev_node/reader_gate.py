@@ -35,7 +35,7 @@ from fdwev_node.parameters import ParamSpec
 #: is listed and never matched).
 START_MATCH_GRACE_S = 2.0
 #: Period of the check of a node that holds its odometry subscription for its start reader [s].
-HOLD_CHECK_PERIOD_S = 0.02
+HOLD_CHECK_PERIOD_S = 0.05
 
 
 def is_node_name(name: Any) -> bool:
@@ -70,14 +70,17 @@ def stream_publishers(node: Node, node_name: str) -> list[Publisher]:
 
 class ReaderGate:
     """Open once every named node (in ``node``'s namespace) subscribes to the topic of every one
-    of ``publishers`` and the publisher is matched with every listed reader it can match.
+    of ``publishers`` and each publisher has as many matches as it has readers it can serve in
+    that namespace.
 
     Graph entries and match counts both: a reader known to discovery may not be matched yet,
     and would miss the first sample; the match count alone counts other readers too. A reader
     whose QoS the publisher cannot serve (``qos_check_compatible``) is never matched and not
-    counted; a named one is named in :meth:`incompatible`. With ``grace_s``, a listed reader
-    still unmatched that long after every named one is listed is waited for no longer, as long
-    as the publisher has as many matches as named readers.
+    counted; a named one is named in :attr:`incompatible`. Readers of other namespaces (another
+    graph's) are not counted either. A listed reader that is never matched for another reason
+    (another version of the message type) holds the gate; with ``grace_s`` it is waited for no
+    longer that long after every named one is listed, as long as the publisher has as many
+    matches as named readers.
     """
 
     def __init__(self, node: Node, publishers: Sequence[Publisher], names: Sequence[str],
@@ -87,6 +90,7 @@ class ReaderGate:
         self.names = tuple(names)
         self._grace_s = grace_s
         self._listed_at: float | None = None
+        self._offered: dict[str, QoSProfile] = {}
         #: Named readers on a topic whose QoS its publisher cannot serve, e.g. ``recorder on /tf``.
         self.incompatible: list[str] = []
 
@@ -103,7 +107,7 @@ class ReaderGate:
                 self._listed_at = None
                 return False
             offered = self._offered_qos(publisher)
-            served = [r for r in readers if _can_serve(offered, r)]
+            served = [r for r in readers if r.node_namespace == namespace and _can_serve(offered, r)]
             incompatible += [f"{r.node_name} on {publisher.topic_name}" for r in ours
                              if not _can_serve(offered, r)]
             counts.append((publisher.get_subscription_count(), len(served), len(ours)))
@@ -118,11 +122,13 @@ class ReaderGate:
     def _offered_qos(self, publisher: Publisher) -> QoSProfile | None:
         """The publisher's QoS as discovery reports it (its own profile spells the defaults
         otherwise: a zero deadline where discovery says infinite, which no check takes as equal)."""
-        for endpoint in self._node.get_publishers_info_by_topic(publisher.topic_name):
-            if (endpoint.node_name == self._node.get_name()
-                    and endpoint.node_namespace == self._node.get_namespace()):
-                return endpoint.qos_profile
-        return None
+        topic = publisher.topic_name
+        if topic not in self._offered:
+            for endpoint in self._node.get_publishers_info_by_topic(topic):
+                if (endpoint.node_name == self._node.get_name()
+                        and endpoint.node_namespace == self._node.get_namespace()):
+                    self._offered[topic] = endpoint.qos_profile
+        return self._offered.get(topic)
 
     def missing(self) -> list[str]:
         """The named readers each topic has not yet, e.g. ``['tracker on /vehicle/odom']``."""
@@ -134,6 +140,10 @@ class ReaderGate:
             if absent:
                 missing.append(f"{', '.join(absent)} on {publisher.topic_name}")
         return missing
+
+    def shortfall(self) -> str:
+        """What the gate still waits for: the named readers missing, else their matches."""
+        return "; ".join(self.missing()) or f"{self.description()} matched"
 
     def description(self) -> str:
         topics = ", ".join(p.topic_name for p in self.publishers)
@@ -181,7 +191,7 @@ def subscribe_once_read(node: Node, node_name: str, subscribe: Callable[[], Any]
         elif now - since > wait_s:
             node.get_logger().warning(
                 f"taking part in the first step after start_reader_wait_s ({wait_s:g} s) without "
-                f"{'; '.join(gate.missing()) or gate.description() + ' matched'}: their first "
+                f"{gate.shortfall()}: their first "
                 "messages may be missing")
         else:
             return

@@ -384,7 +384,7 @@ class SimNode(Node):
             self._start_reader_given_up = True
             self.get_logger().warning(
                 f"starting after start_reader_wait_s ({wait_s:g} s) without "
-                f"{'; '.join(gates['start_reader'].missing()) or 'its start reader matched'}: their "
+                f"{gates['start_reader'].shortfall()}: their "
                 "first messages may be missing")
             return True
         return False

@@ -42,6 +42,7 @@ import argparse
 import contextlib
 import functools
 import importlib
+import logging
 import os
 import shutil
 import signal
@@ -65,6 +66,9 @@ from fdwev_tools.arguments import OneLineParser, output_folder_problem, positive
 from fdwev_tools.dds_discovery import use_start_up_profile
 from fdwev_tools.fork_server import ForkedProcess, ForkServer, die_with_parent
 from fdwev_tools.ros_domain import DOMAIN_IDS
+
+#: Warnings of the run set-up (the recorder left without a wait, ...), for the caller's logging.
+LOG = logging.getLogger(__name__)
 
 DEFAULT_PARAMS_FILE = CONFIG_DIR / "params.yaml"
 #: Exit status by run outcome (fdwev_common.run_outcome.run_outcome).
@@ -157,7 +161,7 @@ RECORDER_TOPIC_CHOICES = ("topics", "exclude_topics", "record_discovered_topics"
 
 
 def recorder_leaves_out(recorder: dict[str, Any], namespace: str) -> list[str]:
-    """The stream topics of :data:`FIRST_STEP_NODES` (resolved in ``namespace``) that a recorder
+    """The stream topics of :data:`FIRST_STEP_NODES` in a graph in ``namespace`` that a recorder
     with the parameters ``recorder`` does not record: those its ``exclude_topics`` names, or all
     not in its ``topics`` when ``record_discovered_topics`` is false."""
     if not any(key in recorder for key in RECORDER_TOPIC_CHOICES):
@@ -165,9 +169,10 @@ def recorder_leaves_out(recorder: dict[str, Any], namespace: str) -> list[str]:
     from fdwev_tools.recorder_node import PARAM_SPECS  # its defaults; imported only here
 
     values = {**{spec.name: spec.default for spec in PARAM_SPECS}, **recorder}
-    wanted = {contract.resolve(t, namespace) for t in values["topics"]}
-    excluded = {contract.resolve(t, namespace) for t in values["exclude_topics"]}
-    published = [contract.resolve(t.name, namespace) for t in contract.TOPICS
+    # As the recorder resolves them: in its namespace, the graph-wide topics remapped into it.
+    wanted = {contract.graph_topic_name(t, namespace) for t in values["topics"]}
+    excluded = {contract.graph_topic_name(t, namespace) for t in values["exclude_topics"]}
+    published = [contract.graph_topic_name(t.name, namespace) for t in contract.TOPICS
                  if t.qos is contract.QosClass.STREAM and set(t.publishers) & set(FIRST_STEP_NODES)]
     return [t for t in published
             if t in excluded or (t not in wanted and not values["record_discovered_topics"])]
@@ -214,11 +219,15 @@ def write_run_params(
     }
     if bag_path is not None:
         overrides["recorder"] = {"bag_path": str(bag_path)}
-        recorder = {**(base.get(contract.RECORDER_NODE) or {}).get("ros__parameters", {}),
-                    **(parameter_overrides or {}).get(contract.RECORDER_NODE, {})}
+        recorder_sections = ("/**", contract.RECORDER_NODE, f"/{contract.RECORDER_NODE}",
+                             node_section(contract.RECORDER_NODE, namespace))
+        recorder = {key: value for section in dict.fromkeys(recorder_sections)
+                    for key, value in (base.get(section) or {}).get("ros__parameters", {}).items()}
+        recorder.update((parameter_overrides or {}).get(contract.RECORDER_NODE, {}))
         if left_out := recorder_leaves_out(recorder, namespace):
-            print(f"fdwev-launch: the recorder's parameters leave out {', '.join(left_out)}: the "
-                  "nodes of the first step do not wait for the recorder", file=sys.stderr)
+            LOG.warning(f"the recorder's parameters leave out {', '.join(left_out)}: the nodes of "
+                        "the first step do not wait for the recorder, and the first messages of a "
+                        "topic it records may be missing")
         else:
             # They wait for it on every stream topic they publish, so the bag holds each from the
             # first step (fdwev_node.reader_gate).
@@ -1059,6 +1068,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run like Ctrl-C does
     args = parser.parse_args(argv)
+    logging.basicConfig(format="fdwev-launch: %(message)s")  # the run set-up's warnings (LOG)
 
     def show(line: str) -> None:
         print(f"\r{line}", end="", flush=True)
