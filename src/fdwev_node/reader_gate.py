@@ -11,7 +11,7 @@ odometry, the launcher's run watcher on ``/diagnostics``); every node that publi
 waits for its ``start_reader`` (the recorder, when the launcher records) on each stream topic it
 publishes (:func:`stream_publishers`) before it subscribes to odometry (the preview, the tracker,
 the chassis: the sim's first step waits for that subscription) or steps (the sim), so the bag
-holds every topic from the first step (docs/ARCHITECTURE.md, "The graph").
+holds every topic from the first step (docs/ARCHITECTURE.md, "Lockstep protocol").
 """
 
 from __future__ import annotations
