@@ -35,7 +35,7 @@ from fdwev_node.parameters import ParamSpec
 #: is listed and never matched).
 START_MATCH_GRACE_S = 2.0
 #: Period of the check of a node that holds its odometry subscription for its start reader [s].
-HOLD_CHECK_PERIOD_S = 0.05
+HOLD_CHECK_PERIOD_S = 0.02
 
 
 def is_node_name(name: Any) -> bool:

@@ -120,11 +120,11 @@ GRAPH: tuple[NodeSpec, ...] = (
 #: forks the processes (each once its module is imported; fdwev_tools.fork_server): the sim first,
 #: whose module brings numba and its registries (the tracker's MPC needs them too); the planner,
 #: whose module brings SciPy's interpolation and OSQP (the MPC imports OSQP too); the tracker,
-#: which takes longest to get ready (it imports and builds its controllers); the chassis and the
-#: preview; the recorder last, when the processes whose topics it records have started (the
-#: nodes of the first step wait until it reads their topics: fdwev_node.reader_gate).
-FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.CHASSIS_NODE,
-              contract.PREVIEW_NODE, contract.RECORDER_NODE)
+#: which takes longest to get ready (it imports and builds its controllers); the recorder, which
+#: the nodes of the first step wait for (they wait until it reads their topics:
+#: fdwev_node.reader_gate); the lightest last.
+FORK_ORDER = (contract.SIM_NODE, contract.PLANNER_NODE, contract.TRACKER_NODE, contract.RECORDER_NODE,
+              contract.CHASSIS_NODE, contract.PREVIEW_NODE)
 
 
 #: Parameters the launcher sets from its own options: ``--set`` leaves them to the option.
