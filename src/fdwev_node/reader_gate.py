@@ -157,46 +157,59 @@ def _can_serve(offered: QoSProfile | None, reader: Any) -> bool:
     return compatibility != QoSCompatibility.ERROR  # pybind11 enum values: equal, not identical
 
 
-def warn_incompatible(node: Node, gate: ReaderGate) -> None:
-    """Warn that the named readers of ``gate.incompatible`` get nothing from this node."""
-    if gate.incompatible:
-        node.get_logger().warning(
-            f"{'; '.join(gate.incompatible)}: a QoS this node's publisher cannot serve; it gets none "
-            "of its messages")
+class StartReaderWait:
+    """The node's ``start_reader`` on every stream topic it publishes (:class:`ReaderGate`; the
+    publishers the node has made so far), waited for ``start_reader_wait_s`` from the first
+    :meth:`passed` at most. The node's :class:`~fdwev_node.parameters.ParameterSet` has declared
+    :data:`START_READER_SPECS`; ``action`` names what the node does once past (for the warning
+    when the wait ran out, e.g. ``"starting"``)."""
+
+    def __init__(self, node: Node, node_name: str, action: str) -> None:
+        reader = node.get_parameter("start_reader").value
+        self._node = node
+        self.gate = ReaderGate(node, stream_publishers(node, node_name), [reader] if reader else [])
+        self._wait_s = node.get_parameter("start_reader_wait_s").value
+        self._action = action
+        self._since: float | None = None
+        #: Past the wait: the reader reads every topic, or the wait ran out, or there is no reader.
+        self.done = not reader
+
+    def passed(self, now: float) -> bool:
+        """Whether the node may go on; warns once of a start reader it cannot serve or of a wait
+        that ran out."""
+        if self.done:
+            return True
+        # From the first look: a node may take long to construct (the tracker builds its
+        # controllers) before anything looks.
+        self._since = now if self._since is None else self._since
+        if self.gate.is_open(now):
+            if self.gate.incompatible:
+                self._node.get_logger().warning(
+                    f"{'; '.join(self.gate.incompatible)}: a QoS this node's publisher cannot serve; "
+                    "it gets none of its messages")
+        elif now - self._since > self._wait_s:
+            self._node.get_logger().warning(
+                f"{self._action} after start_reader_wait_s ({self._wait_s:g} s) without "
+                f"{self.gate.shortfall()}: their first messages may be missing")
+        else:
+            return False
+        self.done = True
+        return True
 
 
 def subscribe_once_read(node: Node, node_name: str, subscribe: Callable[[], Any]) -> None:
-    """Call ``subscribe`` (the node's odometry subscription) once the node's ``start_reader``
-    reads every stream topic it publishes (:class:`ReaderGate`; the publishers the node has made
-    so far), or after ``start_reader_wait_s`` of checks with a warning naming what is missing; at
-    once without a start reader. The node's :class:`~fdwev_node.parameters.ParameterSet` has
-    declared :data:`START_READER_SPECS`."""
-    reader = node.get_parameter("start_reader").value
-    if not reader:
+    """Call ``subscribe`` (the node's odometry subscription) once the node is past its
+    :class:`StartReaderWait`: at once without a start reader, else from a timer."""
+    wait = StartReaderWait(node, node_name, "taking part in the first step")
+    if wait.done:
         subscribe()
         return
-    gate = ReaderGate(node, stream_publishers(node, node_name), [reader])
-    wait_s = node.get_parameter("start_reader_wait_s").value
-    # From the first check: a node may take long to construct (the tracker builds its
-    # controllers) before its executor runs the timer.
-    since: float | None = None
     timer: Any = None
 
     def check() -> None:
-        nonlocal since
-        now = time.monotonic()
-        since = now if since is None else since
-        if gate.is_open(now):
-            warn_incompatible(node, gate)
-        elif now - since > wait_s:
-            node.get_logger().warning(
-                f"taking part in the first step after start_reader_wait_s ({wait_s:g} s) without "
-                f"{gate.shortfall()}: their first "
-                "messages may be missing")
-        else:
-            return
-        node.destroy_timer(timer)
-        subscribe()
+        if wait.passed(time.monotonic()):
+            node.destroy_timer(timer)
+            subscribe()
 
     # Wall time: the node's clock may be sim time, which does not run before the first step.
     timer = node.create_timer(HOLD_CHECK_PERIOD_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -91,9 +91,8 @@ from fdwev_node.reader_gate import (
     START_MATCH_GRACE_S,
     START_READER_SPECS,
     ReaderGate,
+    StartReaderWait,
     is_node_name,
-    stream_publishers,
-    warn_incompatible,
 )
 from fdwev_node.runtime import run_node
 from fdwev_sim.plant import PlantConfig
@@ -275,16 +274,14 @@ class SimNode(Node):
 
         self._started = False
         self._start_wait_reported_at = time.monotonic()
-        #: When the start reader's wait began: once the other start gates were open.
-        self._start_reader_waiting_since: float | None = None
+        #: Looked at once the other start gates are open.
+        self._start_reader = StartReaderWait(self, NODE_NAME, "starting")
         self._start_gates = {
             "start_nodes": ReaderGate(self, [self._odom_pub], p["start_nodes"], START_MATCH_GRACE_S),
             "start_status_reader": ReaderGate(self, [self._diag_pub], [p["start_status_reader"]]
                                               if p["start_status_reader"] else [], START_MATCH_GRACE_S),
-            "start_reader": ReaderGate(self, stream_publishers(self, NODE_NAME), [p["start_reader"]]
-                                       if p["start_reader"] else []),
+            "start_reader": self._start_reader.gate,
         }
-        self._start_reader_given_up = False
         self._got_first_command = False
         self._step_wall = 0.0  # when the current step was first published
         self._publish_wall = 0.0  # when it was last (re-)published
@@ -372,22 +369,7 @@ class SimNode(Node):
         gates = self._start_gates
         if not all(gates[name].is_open(now) for name in ("start_nodes", "start_status_reader")):
             return False
-        if self._start_reader_given_up:
-            return True
-        if gates["start_reader"].is_open(now):
-            warn_incompatible(self, gates["start_reader"])
-            return True
-        wait_s = self._params["start_reader_wait_s"]
-        if self._start_reader_waiting_since is None:
-            self._start_reader_waiting_since = now
-        if now - self._start_reader_waiting_since > wait_s:
-            self._start_reader_given_up = True
-            self.get_logger().warning(
-                f"starting after start_reader_wait_s ({wait_s:g} s) without "
-                f"{gates['start_reader'].shortfall()}: their "
-                "first messages may be missing")
-            return True
-        return False
+        return self._start_reader.passed(now)
 
     def _on_wheel_command(self, data: bytes) -> None:
         if not self._started or self._runner.run_state.finished:
